@@ -1,0 +1,79 @@
+"""The canonical system and the radial basis functions of the forcing term.
+
+The phase follows ``τ ṡ = −α_s s`` with ``s(0) = 1``, solved exactly: ``s(t) = exp(−α_s t / τ)``.
+The forcing term is ``f(s) = Σ_i ψ_i(s) w_i`` with Gaussians ``ψ_i(s) = exp(−h_i (s − c_i)²)``
+whose centres ``c_i`` are evenly spaced in *time* (over the movement and two spacings beyond
+each end) and whose widths make each span the same time interval. The Gaussians are not
+normalised and not multiplied by s: a normalised mixture extrapolates its last weight past
+the end of the movement (the goal then drifts), whereas these die out a few widths after τ,
+so f = 0 once the movement is over and the goal is held. Weights keep the units of f.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from hrca.errors import InvalidInputError
+from hrca.validation import positive_float
+
+
+def phase(times: NDArray, tau: float, alpha_s: float) -> NDArray:
+    """Phase s (N,) in (0, 1] at times (N,) [s] of a movement of duration tau [s]."""
+    return np.exp(-alpha_s * np.asarray(times, dtype=np.float64) / tau)
+
+
+#: Basis centres placed beyond each end of the movement, in centre spacings.
+PAD = 2
+
+
+class RadialBasis:
+    """Gaussian features of the phase, evenly spaced in time.
+
+    Parameters
+    ----------
+    n_basis : int
+        Number of basis functions, ≥ 2 · PAD + 2.
+    alpha_s : float
+        Decay of the canonical system.
+    width : float
+        Standard deviation of each Gaussian in units of the spacing of the centres (in time).
+    """
+
+    def __init__(self, n_basis: int, alpha_s: float, width: float) -> None:
+        # Centres evenly spaced in time, reaching PAD spacings before 0 and after τ, so that
+        # the ends of the movement sit under whole Gaussians rather than half ones.
+        spacing = 1.0 / (n_basis - 1 - 2 * PAD)
+        fractions = (np.arange(n_basis) - PAD) * spacing
+        self.centres = np.exp(-alpha_s * fractions)
+        #: Standard deviation of each Gaussian in time, as a fraction of τ.
+        self.time_width = width * spacing
+        # A time spread σ_t maps to σ_s = σ_t · |ds/dt| = σ_t · α_s · s / τ at the centre.
+        sigma_s = self.time_width * alpha_s * self.centres
+        self.inverse_widths = 0.5 / sigma_s**2
+
+    def features(self, s: NDArray) -> NDArray:
+        """Feature matrix Φ (N, n_basis) at phases s (N,): f = Φ w for weights w (n_basis, n)."""
+        s = np.asarray(s, dtype=np.float64)[:, None]
+        return np.exp(-self.inverse_widths * (s - self.centres) ** 2)
+
+
+def rollout_times(duration: float, dt: float, until: float | None) -> NDArray:
+    """Output times (N,) [s] of a rollout: steps of dt from 0, the last one ending at `until`.
+
+    `until` defaults to `duration` and must not be shorter; the last step is shortened so the
+    rollout ends exactly at `until`.
+    """
+    duration = positive_float("duration", duration)
+    dt = positive_float("dt", dt)
+    end = duration if until is None else positive_float("until", until)
+    if end < duration * (1.0 - 1e-12):
+        raise InvalidInputError(f"until must be ≥ duration ({duration} s), got {end} s")
+    if dt > duration:
+        raise InvalidInputError(f"dt must not exceed the duration ({duration} s), got {dt} s")
+    n_steps = int(np.ceil(end / dt - 1e-9))
+    if n_steps > 10_000_000:
+        raise InvalidInputError(f"until / dt asks for {n_steps} samples; at most 10 000 000")
+    times = np.arange(n_steps + 1) * dt
+    times[-1] = end
+    return times

@@ -1,0 +1,173 @@
+"""Compiled integrators of the DMP transformation systems (numba, batched over B).
+
+Position (any dimension): the transformation system ``τ ż = α_z(β_z(g − y) − z) + f``,
+``τ ẏ = z`` is linear and time-invariant, so it is discretised *exactly* for a forcing term
+that is linear between output samples (first-order hold): no step-size error at all.
+
+Orientation (Ude et al. 2014): ``τ η̇ = α_z(β_z 2 log(g ∗ q̄) − η) + f``, ``τ q̇ = ½ η ∗ q`` is
+integrated with the second-order Runge–Kutta–Munthe-Kaas method on the unit quaternions,
+using the exponential map (q stays unit) and substeps of at most `max_substep` of τ.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+
+import numpy as np
+from numba import njit
+from numpy.typing import NDArray
+from scipy.linalg import expm
+
+#: Largest RKMK substep of the orientation integrator, as a fraction of τ.
+MAX_SUBSTEP = 5e-4
+
+
+@lru_cache(maxsize=64)
+def linear_step(alpha_z: float, beta_z: float, tau: float, h: float) -> tuple[NDArray, ...]:
+    """Exact one-step map of the error system over a step h [s] with first-order-hold forcing.
+
+    The state is x = (y − g, z). Returns ``(Φ (2, 2), Γ0 (2,), Γ1 (2,))`` so that
+    ``x[k+1] = Φ x[k] + Γ0 f[k] + Γ1 f[k+1]`` holds exactly when f is linear on the step.
+    """
+    a = np.array([[0.0, 1.0 / tau], [-alpha_z * beta_z / tau, -alpha_z / tau]])
+    b = np.array([0.0, 1.0 / tau])
+    # Augmented with the forcing u and its slope v: d/dt (x, u, v) = M (x, u, v).
+    m = np.zeros((4, 4))
+    m[:2, :2] = a
+    m[:2, 2] = b
+    m[2, 3] = 1.0
+    e = expm(m * h)
+    ramp = e[:2, 3] / h
+    return e[:2, :2].copy(), e[:2, 2] - ramp, ramp
+
+
+@njit(cache=True)
+def integrate_linear(transition, gain_now, gain_next, error0, forcing, errors, velocities):
+    """Roll out the linear transformation system for B movements of dimension n.
+
+    transition (K, 2, 2), gain_now (K, 2), gain_next (K, 2): the step maps of `linear_step`
+    for each of the K = N − 1 steps; error0 (B, n) = y0 − g; forcing (N, n) = f at the
+    samples. Writes errors (B, N, n) = y − g and velocities (B, N, n) = z (= τ ẏ).
+    """
+    n_batch, n_dims = error0.shape
+    n_steps = forcing.shape[0] - 1
+    for b in range(n_batch):
+        for d in range(n_dims):
+            e = error0[b, d]
+            z = 0.0
+            errors[b, 0, d] = e
+            velocities[b, 0, d] = z
+            for k in range(n_steps):
+                f0 = forcing[k, d]
+                f1 = forcing[k + 1, d]
+                e_next = (
+                    transition[k, 0, 0] * e
+                    + transition[k, 0, 1] * z
+                    + gain_now[k, 0] * f0
+                    + gain_next[k, 0] * f1
+                )
+                z = (
+                    transition[k, 1, 0] * e
+                    + transition[k, 1, 1] * z
+                    + gain_now[k, 1] * f0
+                    + gain_next[k, 1] * f1
+                )
+                e = e_next
+                errors[b, k + 1, d] = e
+                velocities[b, k + 1, d] = z
+
+
+@njit(cache=True, inline="always")
+def _multiply(a0, a1, a2, a3, b0, b1, b2, b3):
+    return (
+        a0 * b0 - a1 * b1 - a2 * b2 - a3 * b3,
+        a0 * b1 + a1 * b0 + a2 * b3 - a3 * b2,
+        a0 * b2 - a1 * b3 + a2 * b0 + a3 * b1,
+        a0 * b3 + a1 * b2 - a2 * b1 + a3 * b0,
+    )
+
+
+@njit(cache=True, inline="always")
+def _rotation_vector_to_goal(g, q0, q1, q2, q3):
+    """2 log(g ∗ q̄), sign-aware (shortest rotation), for the quaternion q = (q0, q1, q2, q3)."""
+    r0, r1, r2, r3 = _multiply(g[0], g[1], g[2], g[3], q0, -q1, -q2, -q3)
+    if r0 < 0.0:
+        r0, r1, r2, r3 = -r0, -r1, -r2, -r3
+    norm_v = math.sqrt(r1 * r1 + r2 * r2 + r3 * r3)
+    scale = 2.0 / r0 if norm_v < 1e-12 else 2.0 * math.atan2(norm_v, r0) / norm_v
+    return r1 * scale, r2 * scale, r3 * scale
+
+
+@njit(cache=True, inline="always")
+def _rotate_by(w0, w1, w2, step, q0, q1, q2, q3):
+    """exp(step/2 · ω) ∗ q: q turned by the rotation vector step · ω (ω = w0, w1, w2)."""
+    v0 = 0.5 * step * w0
+    v1 = 0.5 * step * w1
+    v2 = 0.5 * step * w2
+    angle = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+    sinc = 1.0 - angle * angle / 6.0 if angle < 1e-8 else math.sin(angle) / angle
+    p0, p1, p2, p3 = _multiply(math.cos(angle), sinc * v0, sinc * v1, sinc * v2, q0, q1, q2, q3)
+    norm = math.sqrt(p0 * p0 + p1 * p1 + p2 * p2 + p3 * p3)
+    return p0 / norm, p1 / norm, p2 / norm, p3 / norm
+
+
+@njit(cache=True)
+def integrate_quaternion(
+    times, tau, alpha_z, beta_z, n_substeps, start, goal, forcing, quaternions, etas
+):
+    """Roll out the quaternion DMP of Ude et al. for B movements (RKMK2 with substeps).
+
+    times (N,) [s]; start, goal (B, 4) unit quaternions (w, x, y, z); forcing (N, 3) = f at
+    the samples, linear in between; n_substeps per sample interval. Writes quaternions
+    (B, N, 4) and etas (B, N, 3) = τ ω, ω the angular velocity in the base frame [rad/s].
+    The movement starts at rest.
+    """
+    n_batch = start.shape[0]
+    n_samples = times.shape[0]
+    for b in range(n_batch):
+        g = goal[b]
+        q0, q1, q2, q3 = start[b, 0], start[b, 1], start[b, 2], start[b, 3]
+        n0 = n1 = n2 = 0.0
+        quaternions[b, 0, 0] = q0
+        quaternions[b, 0, 1] = q1
+        quaternions[b, 0, 2] = q2
+        quaternions[b, 0, 3] = q3
+        etas[b, 0, 0] = etas[b, 0, 1] = etas[b, 0, 2] = 0.0
+        for k in range(n_samples - 1):
+            h = (times[k + 1] - times[k]) / n_substeps
+            for j in range(n_substeps):
+                a = j / n_substeps
+                m = (j + 0.5) / n_substeps
+                # Stage 1 at the start of the substep.
+                e0, e1, e2 = _rotation_vector_to_goal(g, q0, q1, q2, q3)
+                fa0 = forcing[k, 0] + a * (forcing[k + 1, 0] - forcing[k, 0])
+                fa1 = forcing[k, 1] + a * (forcing[k + 1, 1] - forcing[k, 1])
+                fa2 = forcing[k, 2] + a * (forcing[k + 1, 2] - forcing[k, 2])
+                d0 = (alpha_z * (beta_z * e0 - n0) + fa0) / tau
+                d1 = (alpha_z * (beta_z * e1 - n1) + fa1) / tau
+                d2 = (alpha_z * (beta_z * e2 - n2) + fa2) / tau
+                # Stage 2 at the midpoint.
+                half = 0.5 * h
+                m0, m1, m2, m3 = _rotate_by(n0 / tau, n1 / tau, n2 / tau, half, q0, q1, q2, q3)
+                h0 = n0 + half * d0
+                h1 = n1 + half * d1
+                h2 = n2 + half * d2
+                e0, e1, e2 = _rotation_vector_to_goal(g, m0, m1, m2, m3)
+                fm0 = forcing[k, 0] + m * (forcing[k + 1, 0] - forcing[k, 0])
+                fm1 = forcing[k, 1] + m * (forcing[k + 1, 1] - forcing[k, 1])
+                fm2 = forcing[k, 2] + m * (forcing[k + 1, 2] - forcing[k, 2])
+                d0 = (alpha_z * (beta_z * e0 - h0) + fm0) / tau
+                d1 = (alpha_z * (beta_z * e1 - h1) + fm1) / tau
+                d2 = (alpha_z * (beta_z * e2 - h2) + fm2) / tau
+                q0, q1, q2, q3 = _rotate_by(h0 / tau, h1 / tau, h2 / tau, h, q0, q1, q2, q3)
+                n0 += h * d0
+                n1 += h * d1
+                n2 += h * d2
+            quaternions[b, k + 1, 0] = q0
+            quaternions[b, k + 1, 1] = q1
+            quaternions[b, k + 1, 2] = q2
+            quaternions[b, k + 1, 3] = q3
+            etas[b, k + 1, 0] = n0
+            etas[b, k + 1, 1] = n1
+            etas[b, k + 1, 2] = n2

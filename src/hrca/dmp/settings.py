@@ -1,0 +1,83 @@
+"""Gains and fitting options shared by every DMP in hrca."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Any
+
+from hrca.errors import InvalidInputError
+
+
+@dataclass(frozen=True)
+class DMPSettings:
+    """Parameters of the canonical and transformation systems and of the fit.
+
+    Attributes
+    ----------
+    n_basis : int
+        Radial basis functions per dimension of the forcing term (≥ 6).
+    alpha_z, beta_z : float
+        Spring-damper gains of the transformation system
+        ``τ ż = α_z (β_z (g − y) − z) + f``; ``beta_z = alpha_z / 4`` is critically damped.
+    alpha_s : float
+        Decay of the canonical system ``τ ṡ = −α_s s``; the phase is ``exp(−α_s)`` at ``t = τ``.
+    width : float
+        Standard deviation of each basis function in units of the spacing of the centres
+        (centres are evenly spaced in time over the demonstration).
+    regularization : float
+        Ridge penalty of the weight fit, relative to the mean diagonal of ΦᵀΦ. It keeps the
+        weights of the last basis functions (where the phase is small) bounded, so the goal is
+        held after the movement ends.
+    cutoff_hz : float or None
+        If set, the demonstration is low-passed (4th-order Butterworth, zero phase) at this
+        frequency [Hz] before it is differentiated. Use it for raw kinesthetic data.
+    """
+
+    n_basis: int = 50
+    alpha_z: float = 25.0
+    beta_z: float = 6.25
+    alpha_s: float = 4.0
+    width: float = 1.0
+    regularization: float = 1e-7
+    cutoff_hz: float | None = None
+
+    def __post_init__(self) -> None:
+        if isinstance(self.n_basis, bool) or not isinstance(self.n_basis, int) or self.n_basis < 6:
+            raise InvalidInputError(f"n_basis must be an integer ≥ 6, got {self.n_basis!r}")
+        for name in ("alpha_z", "beta_z", "alpha_s", "width"):
+            value = getattr(self, name)
+            if not isinstance(value, int | float) or not value > 0 or value == float("inf"):
+                raise InvalidInputError(f"{name} must be a finite number > 0, got {value!r}")
+        if not isinstance(self.regularization, int | float) or not 0 <= self.regularization < 1:
+            raise InvalidInputError(
+                f"regularization must be a number in [0, 1), got {self.regularization!r}"
+            )
+        if self.cutoff_hz is not None and not (
+            isinstance(self.cutoff_hz, int | float) and 0 < self.cutoff_hz < float("inf")
+        ):
+            raise InvalidInputError(
+                f"cutoff_hz must be None or a number > 0, got {self.cutoff_hz!r}"
+            )
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-JSON form."""
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> DMPSettings:
+        """Inverse of `to_dict`; unknown keys are an error."""
+        unknown = set(data) - set(cls.__dataclass_fields__)
+        if unknown:
+            raise InvalidInputError(f"unknown DMP settings {sorted(unknown)}")
+        return cls(**data)
+
+
+def settings_from_options(n_basis: int, options: dict[str, Any]) -> DMPSettings:
+    """DMPSettings from a fit's keyword arguments, naming the valid ones if one is unknown."""
+    fields = set(DMPSettings.__dataclass_fields__) - {"n_basis"}
+    unknown = set(options) - fields
+    if unknown:
+        raise InvalidInputError(
+            f"unknown DMP option(s) {sorted(unknown)}; valid options are {sorted(fields)}"
+        )
+    return DMPSettings(n_basis=n_basis, **options)

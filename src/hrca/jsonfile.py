@@ -1,0 +1,76 @@
+"""Versioned JSON documents: written atomically, read back with clear errors.
+
+Every document hrca writes is a JSON object with two header fields, ``"format"`` (what the
+file is, e.g. ``"hrca.dmp.pose"``) and ``"version"`` (an integer), then its content.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, TypeVar
+
+from hrca.errors import FileFormatError, InvalidInputError
+
+Loaded = TypeVar("Loaded")
+
+
+def write_json(path: str | os.PathLike, document: dict[str, Any]) -> None:
+    """Write `document` to `path` atomically: a crash leaves the old file or the new one."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    text = json.dumps(document, indent=1, allow_nan=False)
+    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(handle, "w", encoding="utf-8") as stream:
+            stream.write(text + "\n")
+            stream.flush()
+            os.fsync(stream.fileno())
+        os.replace(temporary, path)
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
+
+
+def read_json(path: str | os.PathLike, expected_format: str, versions: set[int]) -> dict[str, Any]:
+    """Read a document written by `write_json`, checking its format and version.
+
+    Raises
+    ------
+    FileNotFoundError
+        If there is no such file.
+    FileFormatError
+        If the file is not JSON, not an object, or of another format or an unsupported version.
+    """
+    path = Path(path)
+    try:
+        document = json.loads(path.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as error:
+        raise FileFormatError(f"{path} is not a valid JSON file: {error}") from error
+    if not isinstance(document, dict):
+        raise FileFormatError(f"{path} must hold a JSON object, got {type(document).__name__}")
+    found = document.get("format")
+    if found != expected_format:
+        raise FileFormatError(f"{path} has format {found!r}, expected {expected_format!r}")
+    version = document.get("version")
+    if version not in versions:
+        raise FileFormatError(
+            f"{path} has version {version!r} of {expected_format}; "
+            f"this hrca reads {sorted(versions)}"
+        )
+    return document
+
+
+def load_document(
+    from_dict: Callable[[dict[str, Any]], Loaded], document: dict[str, Any], path: str | os.PathLike
+) -> Loaded:
+    """``from_dict(document)``, turning a missing or bad field into a FileFormatError on `path`."""
+    try:
+        return from_dict(document)
+    except KeyError as error:
+        raise FileFormatError(f"{path}: missing field {error}") from error
+    except (InvalidInputError, TypeError, AttributeError) as error:
+        raise FileFormatError(f"{path}: {error}") from error

@@ -1,0 +1,94 @@
+"""Checks at the boundary of the numerics: they turn bad arrays into clear `InvalidInputError`s."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from hrca.errors import InvalidInputError
+
+
+def finite_array(name: str, value: ArrayLike, shape: Sequence[int | None] | None = None) -> NDArray:
+    """Return `value` as a float64 array, checking its shape and that every entry is finite.
+
+    Parameters
+    ----------
+    name : str
+        Name of the argument, used in the error message.
+    value : array-like
+        The input.
+    shape : sequence of int or None, optional
+        Expected shape; `None` in a position accepts any length there.
+
+    Raises
+    ------
+    InvalidInputError
+        If the value is not numeric, has another shape, or holds NaN or Inf.
+    """
+    try:
+        array = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as error:
+        raise InvalidInputError(f"{name} must be numeric, got {type(value).__name__}") from error
+    if shape is not None:
+        expected = tuple(shape)
+        if array.ndim != len(expected) or any(
+            want is not None and got != want
+            for got, want in zip(array.shape, expected, strict=True)
+        ):
+            wanted = "(" + ", ".join("N" if s is None else str(s) for s in expected) + ")"
+            raise InvalidInputError(f"{name} must have shape {wanted}, got {array.shape}")
+    if not np.all(np.isfinite(array)):
+        bad = np.argwhere(~np.isfinite(array))[0]
+        raise InvalidInputError(
+            f"{name} holds NaN or Inf (first at index {tuple(int(i) for i in bad)})"
+        )
+    return array
+
+
+def positive_float(name: str, value: float) -> float:
+    """Return `value` as a float, checking that it is finite and > 0."""
+    number = float(value)
+    if not np.isfinite(number) or number <= 0.0:
+        raise InvalidInputError(f"{name} must be a finite number > 0, got {value!r}")
+    return number
+
+
+def increasing_times(name: str, value: ArrayLike, min_samples: int = 2) -> NDArray:
+    """Return time stamps (T,) [s] as float64, checking they are finite and strictly increasing."""
+    times = finite_array(name, value, (None,))
+    if times.size < min_samples:
+        raise InvalidInputError(f"{name} needs at least {min_samples} samples, got {times.size}")
+    steps = np.diff(times)
+    if np.any(steps <= 0.0):
+        index = int(np.argmax(steps <= 0.0))
+        raise InvalidInputError(
+            f"{name} must be strictly increasing, but {name}[{index + 1}] = {times[index + 1]!r} "
+            f"follows {name}[{index}] = {times[index]!r}"
+        )
+    return times
+
+
+def vector_batch(name: str, values: ArrayLike | None, width: int, default: NDArray) -> NDArray:
+    """Vectors (B, width) from None (→ `default` (width,)), one vector (width,) or (B, width)."""
+    if values is None:
+        return default[None, :].copy()
+    array = finite_array(name, values)
+    if array.ndim == 1:
+        array = array[None, :]
+    if array.ndim != 2 or array.shape[1] != width or array.shape[0] == 0:
+        raise InvalidInputError(
+            f"{name} must have shape ({width},) or (B, {width}), got {array.shape}"
+        )
+    return array
+
+
+def broadcast_batches(**batches: NDArray) -> list[NDArray]:
+    """Arrays (B_i, w_i) broadcast to one batch size B (each B_i is 1 or B)."""
+    sizes = {array.shape[0] for array in batches.values()} - {1}
+    if len(sizes) > 1:
+        given = ", ".join(f"{name}: {array.shape[0]}" for name, array in batches.items())
+        raise InvalidInputError(f"batch sizes differ ({given}); give equal sizes or one of 1")
+    size = sizes.pop() if sizes else 1
+    return [np.broadcast_to(array, (size, array.shape[1])).copy() for array in batches.values()]
