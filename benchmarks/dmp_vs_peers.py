@@ -158,11 +158,18 @@ class Rollout:
 class PeerAdapter:
     """movement_primitives.dmp.CartesianDMP with its defaults (except dt and n_weights).
 
-    Defaults in 0.9.1: alpha_y=25, beta_y=6.25, int_dt=1 ms, smooth_scaling=False; the
-    position part is integrated with its Cython RK4 at the output step dt, the quaternion
-    part with Cython Euler sub-steps of int_dt. ``open_loop(run_t=...)`` integrates past
-    execution_time: the phase keeps decaying (z(T) = 0.01) and the forcing term keeps
-    acting, so the goal error at 1.25 T is read from one run with run_t = 1.25 T.
+    Defaults in 0.9.1: alpha_y=25, beta_y=6.25, int_dt=1 ms, smooth_scaling=False. The
+    position part is integrated by its Cython RK4 with one step per output step dt (int_dt
+    is not used there); the quaternion part by semi-implicit Euler sub-steps of int_dt. The
+    forcing term (normalised Gaussians of the phase z = exp(-ln(100) t / T), times z) is
+    evaluated in Python once per (sub-)step, which dominates its rollout time. Its RK4
+    evaluates the forcing term at [t, t + dt/2, t + dt] with t the *end* of the step, i.e.
+    one step ahead; that lead, not the fit, causes most of its position reproduction error.
+
+    ``open_loop(run_t=...)`` integrates past execution_time (output grid
+    ``np.arange(0, run_t + dt, dt)``, which may end up to dt after run_t): the phase keeps
+    decaying and the forcing term is not switched off, so the end state drifts off the goal
+    after T. The 1.25 T figures come from one such run with run_t = 1.25 T.
     """
 
     name = "movement_primitives"
@@ -172,7 +179,6 @@ class PeerAdapter:
 
         self._cls = CartesianDMP
         self.version = importlib.metadata.version("movement-primitives")
-        self._goal: Array | None = None
 
     def fit(self, times: Array, positions: Array, quaternions: Array) -> Any:
         dmp = self._cls(
@@ -459,7 +465,8 @@ def main(argv: list[str] | None = None) -> int:
     console.print(
         f"new goal: demo goal moved by {1e2 * np.linalg.norm(NEW_GOAL_SHIFT):.1f} cm and "
         f"rotated by {orientation_error_deg(goal[3:], quaternions[-1]):.1f} deg; "
-        f"{n_goals} goals: uniform ±5 cm, random axis, 0-20 deg."
+        f"{n_goals} goals: uniform ±5 cm, random axis, 0-20 deg. Orientation errors use "
+        "2·arccos(min(1, |<q1, q2>|)), whose float64 floor is ~3e-6 deg."
     )
     console.print(
         f"batch: hrca = one rollout_batch call (median of {hrca_res['batch_repeats']}); "

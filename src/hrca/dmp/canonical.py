@@ -12,6 +12,7 @@ so f = 0 once the movement is over and the goal is held. Weights keep the units 
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 
 from hrca.errors import InvalidInputError
@@ -48,14 +49,37 @@ class RadialBasis:
         self.centres = np.exp(-alpha_s * fractions)
         #: Standard deviation of each Gaussian in time, as a fraction of τ.
         self.time_width = width * spacing
+        #: How far before 0 the first centre lies, as a fraction of τ.
+        self.lead_time = PAD * spacing
         # A time spread σ_t maps to σ_s = σ_t · |ds/dt| = σ_t · α_s · s / τ at the centre.
         sigma_s = self.time_width * alpha_s * self.centres
         self.inverse_widths = 0.5 / sigma_s**2
 
     def features(self, s: NDArray) -> NDArray:
         """Feature matrix Φ (N, n_basis) at phases s (N,): f = Φ w for weights w (n_basis, n)."""
-        s = np.asarray(s, dtype=np.float64)[:, None]
-        return np.exp(-self.inverse_widths * (s - self.centres) ** 2)
+        s = np.ascontiguousarray(s, dtype=np.float64)
+        return _normalised_gaussians(s, self.centres, self.inverse_widths)
+
+
+@njit(cache=True)
+def _normalised_gaussians(s, centres, inverse_widths):
+    """ψ_i(s) / Σ_j ψ_j(s) (N, n) for phases s (N,); terms below e⁻⁴⁰ of the largest are 0."""
+    out = np.zeros((s.size, centres.size))
+    for k in range(s.size):
+        largest = -np.inf
+        for i in range(centres.size):
+            exponent = -inverse_widths[i] * (s[k] - centres[i]) ** 2
+            out[k, i] = exponent
+            largest = max(largest, exponent)
+        total = 0.0
+        for i in range(centres.size):
+            shifted = out[k, i] - largest
+            value = np.exp(shifted) if shifted > -40.0 else 0.0
+            out[k, i] = value
+            total += value
+        for i in range(centres.size):
+            out[k, i] /= total
+    return out
 
 
 def rollout_times(duration: float, dt: float, until: float | None) -> NDArray:
@@ -77,3 +101,14 @@ def rollout_times(duration: float, dt: float, until: float | None) -> NDArray:
     times = np.arange(n_steps + 1) * dt
     times[-1] = end
     return times
+
+
+def rollout_clock(
+    tau: float, dt: float, duration: float | None, step: float | None, until: float | None
+) -> tuple[float, NDArray]:
+    """(τ, times (N,)) of a rollout of a DMP demonstrated over tau [s] sampled every dt [s].
+
+    duration, step and until are the caller's choices (None: tau, dt and the duration).
+    """
+    duration = tau if duration is None else positive_float("duration", duration)
+    return duration, rollout_times(duration, dt if step is None else step, until)

@@ -1,4 +1,4 @@
-"""Preparing one demonstration for a DMP fit: time base, optional low-pass, derivatives."""
+"""Preparing one demonstration for a DMP fit: its time base and its resampling."""
 
 from __future__ import annotations
 
@@ -6,9 +6,9 @@ from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.signal import butter, sosfiltfilt
 
 from hrca.errors import InvalidInputError
+from hrca.geometry import quat_slerp
 from hrca.validation import increasing_times
 
 
@@ -42,19 +42,22 @@ def demo_timing(times: ArrayLike, n_basis: int) -> DemoTiming:
     return DemoTiming(times, float(times[-1]), float(times[-1] / (times.size - 1)))
 
 
-def lowpass(values: NDArray, dt: float, cutoff_hz: float) -> NDArray:
-    """Zero-phase 4th-order Butterworth low-pass of samples (T, n) taken every dt [s]."""
-    nyquist = 0.5 / dt
-    if cutoff_hz >= nyquist:
-        raise InvalidInputError(
-            f"cutoff_hz must be below the Nyquist frequency {nyquist:.4g} Hz, got {cutoff_hz}"
-        )
-    sos = butter(4, cutoff_hz, fs=1.0 / dt, output="sos")
-    pad = min(values.shape[0] - 1, 3 * (2 * sos.shape[0] + 1) * 4)
-    return sosfiltfilt(sos, values, axis=0, padlen=pad)
+def _brackets(times: NDArray, at: NDArray) -> tuple[NDArray, NDArray]:
+    """Index i (M,) of the sample interval holding each time in `at`, clamped to the ends,
+    and the fraction (M,) in [0, 1] of the way from times[i] to times[i + 1]."""
+    clamped = np.clip(at, times[0], times[-1])
+    index = np.clip(np.searchsorted(times, clamped, side="right") - 1, 0, times.size - 2)
+    fraction = (clamped - times[index]) / (times[index + 1] - times[index])
+    return index, fraction
 
 
-def derivatives(values: NDArray, times: NDArray) -> tuple[NDArray, NDArray]:
-    """First and second time derivatives (T, n) of samples (T, n), second-order accurate."""
-    first = np.gradient(values, times, axis=0, edge_order=2)
-    return first, np.gradient(first, times, axis=0, edge_order=2)
+def resample(times: NDArray, values: NDArray, at: NDArray) -> NDArray:
+    """Values (T, n) at times (T,) linearly interpolated at `at` (M,), held past the ends."""
+    index, fraction = _brackets(times, at)
+    return values[index] + fraction[:, None] * (values[index + 1] - values[index])
+
+
+def resample_quaternions(times: NDArray, quaternions: NDArray, at: NDArray) -> NDArray:
+    """Unit quaternions (T, 4) at times (T,) slerped at `at` (M,), held past the ends."""
+    index, fraction = _brackets(times, at)
+    return quat_slerp(quaternions[index], quaternions[index + 1], fraction)

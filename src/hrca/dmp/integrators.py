@@ -42,40 +42,67 @@ def linear_step(alpha_z: float, beta_z: float, tau: float, h: float) -> tuple[ND
     return e[:2, :2].copy(), e[:2, 2] - ramp, ramp
 
 
+def linear_rollout(
+    times: NDArray,
+    tau: float,
+    alpha_z: float,
+    beta_z: float,
+    starts: NDArray,
+    goals: NDArray,
+    forcing: NDArray,
+) -> tuple[NDArray, NDArray]:
+    """Roll out the linear transformation system, starting at rest, on times (N,) [s] spaced
+    evenly but for a shorter last step.
+
+    starts, goals (B, n); forcing (N, n) = f at the samples. Returns positions (B, N, n) and
+    velocities (B, N, n) [units/s].
+    """
+    steps = np.diff(times)
+    regular = linear_step(alpha_z, beta_z, tau, float(steps[0]))
+    last = linear_step(alpha_z, beta_z, tau, float(steps[-1]))
+    maps = np.stack([np.column_stack(step) for step in (regular, last)])
+    positions = np.empty((starts.shape[0], times.size, starts.shape[1]))
+    velocities = np.empty_like(positions)
+    integrate_linear(
+        maps,
+        tau,
+        np.ascontiguousarray(starts),
+        np.ascontiguousarray(goals),
+        np.ascontiguousarray(forcing),
+        positions,
+        velocities,
+    )
+    return positions, velocities
+
+
 @njit(cache=True)
-def integrate_linear(transition, gain_now, gain_next, error0, forcing, errors, velocities):
+def integrate_linear(maps, tau, starts, goals, forcing, positions, velocities):
     """Roll out the linear transformation system for B movements of dimension n.
 
-    transition (K, 2, 2), gain_now (K, 2), gain_next (K, 2): the step maps of `linear_step`
-    for each of the K = N − 1 steps; error0 (B, n) = y0 − g; forcing (N, n) = f at the
-    samples. Writes errors (B, N, n) = y − g and velocities (B, N, n) = z (= τ ẏ).
+    maps (2, 2, 4): ``[Φ | Γ0 | Γ1]`` of `linear_step` for the regular steps and for the last
+    one; tau [s]; starts, goals (B, n); forcing (N, n) = f at the samples. Writes positions
+    (B, N, n) and velocities (B, N, n) = z / τ.
     """
-    n_batch, n_dims = error0.shape
+    n_batch, n_dims = starts.shape
     n_steps = forcing.shape[0] - 1
     for b in range(n_batch):
         for d in range(n_dims):
-            e = error0[b, d]
+            g = goals[b, d]
+            e = starts[b, d] - g
             z = 0.0
-            errors[b, 0, d] = e
-            velocities[b, 0, d] = z
+            positions[b, 0, d] = e + g
+            velocities[b, 0, d] = 0.0
+            m = maps[0]
             for k in range(n_steps):
+                if k == n_steps - 1:
+                    m = maps[1]
                 f0 = forcing[k, d]
                 f1 = forcing[k + 1, d]
-                e_next = (
-                    transition[k, 0, 0] * e
-                    + transition[k, 0, 1] * z
-                    + gain_now[k, 0] * f0
-                    + gain_next[k, 0] * f1
-                )
-                z = (
-                    transition[k, 1, 0] * e
-                    + transition[k, 1, 1] * z
-                    + gain_now[k, 1] * f0
-                    + gain_next[k, 1] * f1
-                )
+                e_next = m[0, 0] * e + m[0, 1] * z + m[0, 2] * f0 + m[0, 3] * f1
+                z = m[1, 0] * e + m[1, 1] * z + m[1, 2] * f0 + m[1, 3] * f1
                 e = e_next
-                errors[b, k + 1, d] = e
-                velocities[b, k + 1, d] = z
+                positions[b, k + 1, d] = e + g
+                velocities[b, k + 1, d] = z / tau
 
 
 @njit(cache=True, inline="always")

@@ -10,13 +10,15 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from hrca.dmp.canonical import rollout_clock
+from hrca.dmp.forcing import PathFit
 from hrca.dmp.position import PositionDMP
 from hrca.dmp.quaternion import QuaternionDMP
-from hrca.dmp.settings import DMPSettings
+from hrca.dmp.settings import DMPSettings, settings_from_options
 from hrca.errors import InvalidInputError
-from hrca.geometry import Pose
+from hrca.geometry import Pose, quat_normalize
 from hrca.jsonfile import load_document, read_json, write_json
-from hrca.validation import finite_array
+from hrca.validation import broadcast_batches, finite_array, vector_batch
 
 FORMAT = "hrca.dmp.pose"
 VERSION = 1
@@ -76,10 +78,12 @@ class PoseDMP:
     def __init__(self, position: PositionDMP, orientation: QuaternionDMP) -> None:
         if position.n_dims != 3:
             raise InvalidInputError(f"position DMP must be 3-D, got {position.n_dims}-D")
-        if position.tau != orientation.tau:
+        if position.settings != orientation.settings:
+            raise InvalidInputError("position and orientation DMPs must share their settings")
+        if position.tau != orientation.tau or position.dt != orientation.dt:
             raise InvalidInputError(
-                "position and orientation DMPs must share τ, "
-                f"got {position.tau} and {orientation.tau}"
+                "position and orientation DMPs must share τ and dt, got "
+                f"{position.tau}, {position.dt} and {orientation.tau}, {orientation.dt}"
             )
         self.position = position
         self.orientation = orientation
@@ -118,10 +122,8 @@ class PoseDMP:
         positions = finite_array("positions", positions)
         if positions.ndim != 2 or positions.shape[1] != 3:
             raise InvalidInputError(f"positions must have shape (T, 3), got {positions.shape}")
-        return cls(
-            PositionDMP.fit(times, positions, n_basis, **options),
-            QuaternionDMP.fit(times, quaternions, n_basis, **options),
-        )
+        fit = PathFit(times, settings_from_options(n_basis, options))
+        return cls(PositionDMP.fit_path(fit, positions), QuaternionDMP.fit_path(fit, quaternions))
 
     def rollout(
         self,
@@ -162,20 +164,24 @@ class PoseDMP:
         """B movements at once. starts, goals: a Pose, a sequence of B Poses, an array (7,) or
         (B, 7) [x, y, z, qw, qx, qy, qz], or None (the demonstration's); a single one is
         used for every movement. Returns arrays (B, N, ...)."""
-        start_array = pose_arrays("starts", starts)
-        goal_array = pose_arrays("goals", goals)
-
-        def part(array: NDArray | None, columns: slice) -> NDArray | None:
-            return None if array is None else array[:, columns]
-
-        translation = self.position.rollout_batch(
-            part(start_array, slice(0, 3)), part(goal_array, slice(0, 3)), duration, dt, until
+        starts, goals = broadcast_batches(
+            starts=vector_batch("starts", pose_arrays("starts", starts), 7, self.start.as_array()),
+            goals=vector_batch("goals", pose_arrays("goals", goals), 7, self.goal.as_array()),
         )
-        rotation = self.orientation.rollout_batch(
-            part(start_array, slice(3, 7)), part(goal_array, slice(3, 7)), duration, dt, until
+        tau, times = rollout_clock(self.tau, self.position.dt, duration, dt, until)
+        features = self.position.forcing.features(times, tau)
+        translation = self.position._integrate(
+            starts[:, :3], goals[:, :3], tau, times, features @ self.position.forcing.weights
+        )
+        rotation = self.orientation._integrate(
+            quat_normalize(starts[:, 3:]),
+            quat_normalize(goals[:, 3:]),
+            tau,
+            times,
+            features @ self.orientation.forcing.weights,
         )
         return PoseTrajectory(
-            translation.times,
+            times,
             translation.positions,
             rotation.quaternions,
             translation.velocities,

@@ -15,10 +15,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from hrca.dmp.canonical import rollout_times
-from hrca.dmp.demonstration import demo_timing, derivatives, lowpass
-from hrca.dmp.forcing import ForcingTerm
-from hrca.dmp.integrators import integrate_linear, linear_step
+from hrca.dmp.canonical import rollout_clock
+from hrca.dmp.demonstration import resample
+from hrca.dmp.forcing import ForcingTerm, PathFit
+from hrca.dmp.integrators import linear_rollout
 from hrca.dmp.settings import DMPSettings, settings_from_options
 from hrca.errors import InvalidInputError
 from hrca.jsonfile import load_document, read_json, write_json
@@ -73,8 +73,9 @@ class PositionDMP:
     def fit(cls, times: ArrayLike, positions: ArrayLike, n_basis: int = 50, **options: Any):
         """Learn from one demonstration: times (T,) [s], positions (T, n).
 
-        Keyword options are the fields of `DMPSettings` (gains, width, regularization,
-        cutoff_hz).
+        Keyword options are the fields of `DMPSettings` (gains, width, regularization). The
+        fit is least squares on the positions (see `hrca.dmp.forcing`); raw, noisy
+        kinesthetic data needs no filtering first.
 
         Raises
         ------
@@ -82,25 +83,24 @@ class PositionDMP:
             For shapes that do not match, NaN or Inf, times not increasing, or fewer samples
             than basis functions.
         """
-        settings = settings_from_options(n_basis, options)
-        timing = demo_timing(times, settings.n_basis)
+        return cls.fit_path(PathFit(times, settings_from_options(n_basis, options)), positions)
+
+    @classmethod
+    def fit_path(cls, fit: PathFit, positions: ArrayLike) -> PositionDMP:
+        """Learn positions (T, n) sampled at the demonstration times of `fit`."""
+        demo = fit.demo
         values = finite_array("positions", positions)
         if values.ndim == 1:
             values = values[:, None]
-        if values.ndim != 2 or values.shape[0] != timing.times.size:
+        if values.ndim != 2 or values.shape[0] != demo.times.size:
             raise InvalidInputError(
-                f"positions must have shape ({timing.times.size}, n) to match times, "
+                f"positions must have shape ({demo.times.size}, n) to match times, "
                 f"got {np.shape(positions)}"
             )
-        if settings.cutoff_hz is not None:
-            values = lowpass(values, timing.dt, settings.cutoff_hz)
         start, goal = values[0].copy(), values[-1].copy()
-        velocity, acceleration = derivatives(values, timing.times)
-        tau = timing.tau
-        a, b = settings.alpha_z, settings.beta_z
-        targets = tau**2 * acceleration - a * (b * (goal - values) - tau * velocity)
-        forcing = ForcingTerm.fit(timing.times, tau, targets, settings)
-        return cls(start, goal, forcing, tau, timing.dt)
+        path = resample(demo.times, values, fit.times) - goal
+        weights = fit.weights(path - np.outer(fit.homogeneous, start - goal))
+        return cls(start, goal, ForcingTerm(weights, fit.settings), demo.tau, demo.dt)
 
     def rollout(
         self,
@@ -132,20 +132,19 @@ class PositionDMP:
             starts=vector_batch("starts", starts, self.n_dims, self.start),
             goals=vector_batch("goals", goals, self.n_dims, self.goal),
         )
-        tau = self.tau if duration is None else positive_float("duration", duration)
-        times = rollout_times(tau, self.dt if dt is None else dt, until)
-        steps = np.diff(times)
-        a, b = self.settings.alpha_z, self.settings.beta_z
-        maps = [linear_step(a, b, tau, float(h)) for h in (steps[0], steps[-1])]
-        transition, gain_now, gain_next = (np.repeat(m[None], steps.size, axis=0) for m in maps[0])
-        transition[-1], gain_now[-1], gain_next[-1] = maps[1]
-        errors = np.empty((starts.shape[0], times.size, self.n_dims))
-        velocities = np.empty_like(errors)
-        forcing = np.ascontiguousarray(self.forcing(times, tau))
-        integrate_linear(
-            transition, gain_now, gain_next, starts - goals, forcing, errors, velocities
+        tau, times = rollout_clock(self.tau, self.dt, duration, dt, until)
+        return self._integrate(starts, goals, tau, times, self.forcing(times, tau))
+
+    def _integrate(
+        self, starts: NDArray, goals: NDArray, tau: float, times: NDArray, forcing: NDArray
+    ) -> PositionTrajectory:
+        """Rollouts from starts (B, n) to goals (B, n) over tau [s] at times (N,) [s], with the
+        forcing term f (N, n) at those times."""
+        s = self.settings
+        positions, velocities = linear_rollout(
+            times, tau, s.alpha_z, s.beta_z, starts, goals, forcing
         )
-        return PositionTrajectory(times, errors + goals[:, None, :], velocities / tau)
+        return PositionTrajectory(times, positions, velocities)
 
     def to_dict(self) -> dict[str, Any]:
         """The documented JSON form (docs/file-formats.md)."""

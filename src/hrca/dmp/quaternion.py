@@ -15,9 +15,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from hrca.dmp.canonical import rollout_times
-from hrca.dmp.demonstration import demo_timing, lowpass
-from hrca.dmp.forcing import ForcingTerm
+from hrca.dmp.canonical import rollout_clock
+from hrca.dmp.demonstration import resample_quaternions
+from hrca.dmp.forcing import ForcingTerm, PathFit
 from hrca.dmp.integrators import MAX_SUBSTEP, integrate_quaternion
 from hrca.dmp.settings import DMPSettings, settings_from_options
 from hrca.errors import InvalidInputError
@@ -34,6 +34,11 @@ from hrca.validation import broadcast_batches, finite_array, positive_float, vec
 FORMAT = "hrca.dmp.quaternion"
 VERSION = 1
 
+#: Gauss-Newton iterations of the fit at most; they also end once the largest path error is
+#: below CONVERGED_RAD [rad] or shrinks by less than half in one iteration.
+MAX_ITERATIONS = 20
+CONVERGED_RAD = 5e-5
+
 
 @dataclass(frozen=True, eq=False)
 class OrientationTrajectory:
@@ -43,18 +48,6 @@ class OrientationTrajectory:
     times: NDArray
     quaternions: NDArray
     angular_velocities: NDArray
-
-
-def angular_velocities(times: NDArray, quaternions: NDArray) -> NDArray:
-    """Base-frame angular velocity (T, 3) [rad/s] of a continuous sequence of unit quaternions.
-
-    Central differences on the group, ``ω_k = 2 log(q_{k+1} ∗ q̄_{k−1}) / (t_{k+1} − t_{k−1})``,
-    one-sided at the ends.
-    """
-    after = np.concatenate((quaternions[1:], quaternions[-1:]))
-    before = np.concatenate((quaternions[:1], quaternions[:-1]))
-    spans = np.concatenate((times[1:], times[-1:])) - np.concatenate((times[:1], times[:-1]))
-    return 2.0 * quat_log(quat_multiply(after, quat_conjugate(before))) / spans[:, None]
 
 
 class QuaternionDMP:
@@ -90,29 +83,40 @@ class QuaternionDMP:
 
         The signs of the quaternions may flip anywhere (q and −q mixed); they need not be
         unit (they are normalised) but must not be zero. Keyword options are the fields of
-        `DMPSettings`; with cutoff_hz the sign-continuous components are low-passed and
-        renormalised.
+        `DMPSettings`. The weights are fitted by Gauss-Newton least squares on the rotation
+        from rollout to demonstration, so, as for positions, nothing is differentiated.
         """
-        settings = settings_from_options(n_basis, options)
-        timing = demo_timing(times, settings.n_basis)
+        return cls.fit_path(PathFit(times, settings_from_options(n_basis, options)), quaternions)
+
+    @classmethod
+    def fit_path(cls, fit: PathFit, quaternions: ArrayLike) -> QuaternionDMP:
+        """Learn quaternions (T, 4) sampled at the demonstration times of `fit`."""
+        demo = fit.demo
         values = finite_array("quaternions", quaternions)
-        if values.ndim != 2 or values.shape != (timing.times.size, 4):
+        if values.shape != (demo.times.size, 4):
             raise InvalidInputError(
-                f"quaternions must have shape ({timing.times.size}, 4) to match times, "
+                f"quaternions must have shape ({demo.times.size}, 4) to match times, "
                 f"got {values.shape}"
             )
         q = quat_continuous(quat_normalize(values))
-        if settings.cutoff_hz is not None:
-            q = quat_normalize(lowpass(q, timing.dt, settings.cutoff_hz))
-        tau = timing.tau
-        goal = q[-1].copy()
-        omega = angular_velocities(timing.times, q)
-        omega_dot = np.gradient(omega, timing.times, axis=0, edge_order=2)
-        error = 2.0 * quat_log(quat_multiply(goal, quat_conjugate(q)))
-        a, b = settings.alpha_z, settings.beta_z
-        targets = tau**2 * omega_dot - a * (b * error - tau * omega)
-        forcing = ForcingTerm.fit(timing.times, tau, targets, settings)
-        return cls(q[0].copy(), goal, forcing, tau, timing.dt)
+        start, goal = q[0].copy(), q[-1].copy()
+        path = resample_quaternions(demo.times, q, fit.times)
+        weights = np.zeros((fit.settings.n_basis, 3))
+        dmp = cls(start, goal, ForcingTerm(weights, fit.settings), demo.tau, demo.dt)
+        # Gauss-Newton on the path: a small change δf of the forcing term turns the rollout
+        # by δθ (base frame) that follows the linear transformation system, so PathFit maps
+        # the rotation still left from the rollout to the demonstration onto a weight step.
+        largest = np.inf
+        for _ in range(MAX_ITERATIONS):
+            rollout = dmp._integrate(
+                start[None], goal[None], demo.tau, fit.times, fit.features @ weights
+            )
+            residual = 2.0 * quat_log(quat_multiply(path, quat_conjugate(rollout.quaternions[0])))
+            weights += fit.weights(residual)
+            previous, largest = largest, np.abs(residual).max()
+            if largest < CONVERGED_RAD or largest > 0.5 * previous:
+                break
+        return dmp
 
     def rollout(
         self,
@@ -142,9 +146,15 @@ class QuaternionDMP:
             starts=quat_normalize(vector_batch("starts", starts, 4, self.start)),
             goals=quat_normalize(vector_batch("goals", goals, 4, self.goal)),
         )
-        tau = self.tau if duration is None else positive_float("duration", duration)
-        times = rollout_times(tau, self.dt if dt is None else dt, until)
-        forcing = np.ascontiguousarray(self.forcing(times, tau))
+        tau, times = rollout_clock(self.tau, self.dt, duration, dt, until)
+        return self._integrate(starts, goals, tau, times, self.forcing(times, tau))
+
+    def _integrate(
+        self, starts: NDArray, goals: NDArray, tau: float, times: NDArray, forcing: NDArray
+    ) -> OrientationTrajectory:
+        """Rollouts from unit quaternions starts (B, 4) to goals (B, 4) over tau [s] at times
+        (N,) [s], with the forcing term f (N, 3) at those times."""
+        forcing = np.ascontiguousarray(forcing)
         n_substeps = max(1, int(np.ceil(np.max(np.diff(times)) / (MAX_SUBSTEP * tau) - 1e-9)))
         quaternions = np.empty((starts.shape[0], times.size, 4))
         etas = np.empty((starts.shape[0], times.size, 3))

@@ -28,9 +28,6 @@ class DMPSettings:
         Ridge penalty of the weight fit, relative to the mean diagonal of ΦᵀΦ. It keeps the
         weights of the last basis functions (where the phase is small) bounded, so the goal is
         held after the movement ends.
-    cutoff_hz : float or None
-        If set, the demonstration is low-passed (4th-order Butterworth, zero phase) at this
-        frequency [Hz] before it is differentiated. Use it for raw kinesthetic data.
     """
 
     n_basis: int = 50
@@ -39,7 +36,6 @@ class DMPSettings:
     alpha_s: float = 4.0
     width: float = 1.0
     regularization: float = 1e-7
-    cutoff_hz: float | None = None
 
     def __post_init__(self) -> None:
         if isinstance(self.n_basis, bool) or not isinstance(self.n_basis, int) or self.n_basis < 6:
@@ -51,12 +47,6 @@ class DMPSettings:
         if not isinstance(self.regularization, int | float) or not 0 <= self.regularization < 1:
             raise InvalidInputError(
                 f"regularization must be a number in [0, 1), got {self.regularization!r}"
-            )
-        if self.cutoff_hz is not None and not (
-            isinstance(self.cutoff_hz, int | float) and 0 < self.cutoff_hz < float("inf")
-        ):
-            raise InvalidInputError(
-                f"cutoff_hz must be None or a number > 0, got {self.cutoff_hz!r}"
             )
 
     def to_dict(self) -> dict[str, Any]:
