@@ -37,7 +37,8 @@ def finite_array(name: str, value: ArrayLike, shape: Sequence[int | None] | None
             want is not None and got != want
             for got, want in zip(array.shape, expected, strict=True)
         ):
-            wanted = "(" + ", ".join("N" if s is None else str(s) for s in expected) + ")"
+            names = ["N" if s is None else str(s) for s in expected]
+            wanted = f"({names[0]},)" if len(names) == 1 else "(" + ", ".join(names) + ")"
             raise InvalidInputError(f"{name} must have shape {wanted}, got {array.shape}")
     if not np.all(np.isfinite(array)):
         bad = np.argwhere(~np.isfinite(array))[0]

@@ -1,12 +1,14 @@
 """The canonical system and the radial basis functions of the forcing term.
 
 The phase follows ``τ ṡ = −α_s s`` with ``s(0) = 1``, solved exactly: ``s(t) = exp(−α_s t / τ)``.
-The forcing term is ``f(s) = Σ_i ψ_i(s) w_i`` with Gaussians ``ψ_i(s) = exp(−h_i (s − c_i)²)``
-whose centres ``c_i`` are evenly spaced in *time* (over the movement and two spacings beyond
-each end) and whose widths make each span the same time interval. The Gaussians are not
-normalised and not multiplied by s: a normalised mixture extrapolates its last weight past
-the end of the movement (the goal then drifts), whereas these die out a few widths after τ,
-so f = 0 once the movement is over and the goal is held. Weights keep the units of f.
+The forcing term is ``f(s) = Σ_i ψ_i(s) w_i`` with Gaussians in the log of the phase,
+``ψ_i(s) = exp(−(ln s − ln c_i)² / (2 α_s² σ²))``: in time they are evenly spaced (over the
+movement and PAD spacings beyond each end), equally wide (σ, a fraction of τ) and symmetric,
+so that together they represent smooth functions of time, constants included, with no
+ripple. They are not normalised and not multiplied by s: a normalised mixture tends to a
+weighted mean of its weights as s → 0, which pushes the goal away long after the movement,
+whereas these die out a few widths after τ, so f = 0 once the movement is over and the goal
+is held for good. Weights keep the units of f.
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ PAD = 2
 
 
 class RadialBasis:
-    """Gaussian features of the phase, evenly spaced in time.
+    """Gaussian features of the phase, evenly spaced and equally wide in time.
 
     Parameters
     ----------
@@ -38,47 +40,35 @@ class RadialBasis:
     alpha_s : float
         Decay of the canonical system.
     width : float
-        Standard deviation of each Gaussian in units of the spacing of the centres (in time).
+        Standard deviation of each Gaussian in units of the spacing of the centres.
     """
 
     def __init__(self, n_basis: int, alpha_s: float, width: float) -> None:
+        self.alpha_s = alpha_s
         # Centres evenly spaced in time, reaching PAD spacings before 0 and after τ, so that
         # the ends of the movement sit under whole Gaussians rather than half ones.
         spacing = 1.0 / (n_basis - 1 - 2 * PAD)
-        fractions = (np.arange(n_basis) - PAD) * spacing
-        self.centres = np.exp(-alpha_s * fractions)
+        #: Centres as fractions of τ, and the phases c_i = exp(−α_s · fraction) there.
+        self.fractions = (np.arange(n_basis) - PAD) * spacing
+        self.centres = np.exp(-alpha_s * self.fractions)
         #: Standard deviation of each Gaussian in time, as a fraction of τ.
         self.time_width = width * spacing
-        #: How far before 0 the first centre lies, as a fraction of τ.
-        self.lead_time = PAD * spacing
-        # A time spread σ_t maps to σ_s = σ_t · |ds/dt| = σ_t · α_s · s / τ at the centre.
-        sigma_s = self.time_width * alpha_s * self.centres
-        self.inverse_widths = 0.5 / sigma_s**2
 
     def features(self, s: NDArray) -> NDArray:
         """Feature matrix Φ (N, n_basis) at phases s (N,): f = Φ w for weights w (n_basis, n)."""
-        s = np.ascontiguousarray(s, dtype=np.float64)
-        return _normalised_gaussians(s, self.centres, self.inverse_widths)
+        fractions = -np.log(np.asarray(s, dtype=np.float64)) / self.alpha_s
+        return _gaussians(fractions, self.fractions, self.time_width)
 
 
 @njit(cache=True)
-def _normalised_gaussians(s, centres, inverse_widths):
-    """ψ_i(s) / Σ_j ψ_j(s) (N, n) for phases s (N,); terms below e⁻⁴⁰ of the largest are 0."""
-    out = np.zeros((s.size, centres.size))
-    for k in range(s.size):
-        largest = -np.inf
+def _gaussians(x, centres, width):
+    """exp(−(x_k − c_i)² / 2 width²) (N, n) for x (N,), c (n,); 0 beyond 9 widths (< e⁻⁴⁰)."""
+    out = np.zeros((x.size, centres.size))
+    for k in range(x.size):
         for i in range(centres.size):
-            exponent = -inverse_widths[i] * (s[k] - centres[i]) ** 2
-            out[k, i] = exponent
-            largest = max(largest, exponent)
-        total = 0.0
-        for i in range(centres.size):
-            shifted = out[k, i] - largest
-            value = np.exp(shifted) if shifted > -40.0 else 0.0
-            out[k, i] = value
-            total += value
-        for i in range(centres.size):
-            out[k, i] /= total
+            u = (x[k] - centres[i]) / width
+            if abs(u) < 9.0:
+                out[k, i] = np.exp(-0.5 * u * u)
     return out
 
 

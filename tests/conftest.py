@@ -1,0 +1,17 @@
+"""Shared fixtures: seeded random generators and the standard synthetic demonstration."""
+
+import numpy as np
+import pytest
+
+from hrca.dmp.synthetic import Demonstration, synthetic_demonstration
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    return np.random.default_rng(20261213)
+
+
+@pytest.fixture(scope="session")
+def demo() -> Demonstration:
+    """The 4 s, 2000-sample 6-DoF demonstration of the acceptance tests."""
+    return synthetic_demonstration(np.random.default_rng(7), duration=4.0, n_samples=2000)
