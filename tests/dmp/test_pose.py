@@ -233,15 +233,8 @@ def bad(demo, **changes):
     ],
 )
 def test_degenerate_input_gets_a_clear_error(demo, changes, message):
-    arguments = bad(demo, **changes)
-    if "times" in changes and changes["times"].shape != (2000,) if hasattr(
-        changes.get("times"), "shape"
-    ) else False:
-        n = changes["times"].size
-        arguments["positions"] = demo.positions[:n]
-        arguments["quaternions"] = demo.quaternions[:n]
     with pytest.raises(InvalidInputError, match=message):
-        PoseDMP.fit(**arguments)
+        PoseDMP.fit(**bad(demo, **changes))
 
 
 @pytest.mark.parametrize(
