@@ -119,7 +119,8 @@ def test_continuous_removes_sign_flips(rng):
 
 def test_canonical_has_non_negative_w(rng):
     q = random_quaternions(rng)
-    assert np.all(quat_canonical(q)[:, 0] >= 0) and same_rotation(quat_canonical(q), q)
+    assert np.all(quat_canonical(q)[:, 0] >= 0)
+    assert same_rotation(quat_canonical(q), q)
 
 
 def test_normalize_rejects_zero_and_nan():
@@ -140,7 +141,8 @@ def test_pose_compose_with_inverse_is_identity(rng):
         pose = random_pose(rng)
         for product in (pose @ pose.inverse(), pose.inverse() @ pose):
             distance, angle = product.distance(Pose.identity())
-            assert distance < 1e-12 and angle < 1e-7
+            assert distance < 1e-12
+            assert angle < 1e-7
 
 
 def test_pose_compose_matches_matrices_and_is_associative(rng):
@@ -156,7 +158,8 @@ def test_pose_matrix_and_array_round_trip(rng):
     pose = random_pose(rng)
     for back in (Pose.from_matrix(pose.as_matrix()), Pose.from_array(pose.as_array())):
         distance, angle = back.distance(pose)
-        assert distance < 1e-14 and angle < 1e-7
+        assert distance < 1e-14
+        assert angle < 1e-7
 
 
 def test_pose_transform_points(rng):

@@ -63,10 +63,10 @@ def increasing_times(name: str, value: ArrayLike, min_samples: int = 2) -> NDArr
         raise InvalidInputError(f"{name} needs at least {min_samples} samples, got {times.size}")
     steps = np.diff(times)
     if np.any(steps <= 0.0):
-        index = int(np.argmax(steps <= 0.0))
+        i = int(np.argmax(steps <= 0.0))
         raise InvalidInputError(
-            f"{name} must be strictly increasing, but {name}[{index + 1}] = {times[index + 1]!r} "
-            f"follows {name}[{index}] = {times[index]!r}"
+            f"{name} must be strictly increasing, but {name}[{i + 1}] = {float(times[i + 1])} "
+            f"follows {name}[{i}] = {float(times[i])}"
         )
     return times
 

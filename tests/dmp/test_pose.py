@@ -164,13 +164,12 @@ def test_save_and_load_round_trip(dmp, tmp_path, demo, rng):
     path = tmp_path / "skill" / "dmp.json"
     dmp.save(path)
     document = json.loads(path.read_text())
-    assert document["format"] == "hrca.dmp.pose" and document["version"] == 1
+    assert document["format"] == "hrca.dmp.pose"
+    assert document["version"] == 1
     loaded = PoseDMP.load(path)
     goal = moved_goal(demo, rng)
     assert np.array_equal(loaded.rollout(goal=goal).positions, dmp.rollout(goal=goal).positions)
-    assert np.array_equal(
-        loaded.rollout(goal=goal).quaternions, dmp.rollout(goal=goal).quaternions
-    )
+    assert np.array_equal(loaded.rollout(goal=goal).quaternions, dmp.rollout(goal=goal).quaternions)
 
 
 @pytest.mark.parametrize(
@@ -256,7 +255,9 @@ def test_bad_batch_arguments_get_a_clear_error(dmp):
     with pytest.raises(InvalidInputError, match=r"\(7,\) or \(B, 7\)"):
         dmp.rollout_batch(np.zeros((2, 6)))
     with pytest.raises(InvalidInputError, match="batch sizes differ"):
-        dmp.rollout_batch(np.tile(dmp.start.as_array(), (2, 1)), np.tile(dmp.goal.as_array(), (3, 1)))
+        dmp.rollout_batch(
+            np.tile(dmp.start.as_array(), (2, 1)), np.tile(dmp.goal.as_array(), (3, 1))
+        )
 
 
 def test_unknown_options_name_the_valid_ones(demo):

@@ -1,0 +1,46 @@
+"""Phase, basis and output grid."""
+
+import numpy as np
+import pytest
+
+from hrca.dmp.canonical import PAD, RadialBasis, phase, rollout_times
+from hrca.errors import InvalidInputError
+
+
+def test_phase_solves_the_canonical_system():
+    times = np.linspace(0, 3, 301)
+    s = phase(times, tau=3.0, alpha_s=4.0)
+    assert s[0] == 1.0
+    assert s[-1] == pytest.approx(np.exp(-4.0))
+    # τ ṡ = −α_s s
+    assert np.allclose(3.0 * np.gradient(s, times)[1:-1], -4.0 * s[1:-1], rtol=1e-3)
+
+
+def test_basis_is_evenly_spaced_in_time_and_covers_the_movement():
+    basis = RadialBasis(n_basis=20, alpha_s=4.0, width=1.0)
+    spacing = np.diff(basis.fractions)
+    assert np.allclose(spacing, spacing[0])
+    assert basis.fractions[PAD] == pytest.approx(0.0)
+    assert basis.fractions[-1 - PAD] == pytest.approx(1.0)
+    middle = basis.features(phase(np.linspace(0.3, 0.7, 500), 1.0, 4.0))
+    # Away from the ends of the basis the Gaussians sum to a constant (no ripple).
+    total = middle.sum(axis=1)
+    assert np.ptp(total) / total.mean() <= 1e-7
+
+
+def test_basis_dies_out_after_the_movement():
+    basis = RadialBasis(n_basis=20, alpha_s=4.0, width=1.0)
+    later = basis.features(phase(np.array([2.0, 3.0, 100.0]), 1.0, 4.0))
+    assert np.all(later == 0.0)
+
+
+def test_rollout_times_end_exactly_at_until():
+    times = rollout_times(2.0, 0.3, 2.5)
+    assert times[-1] == 2.5
+    assert np.allclose(np.diff(times)[:-1], 0.3)
+    assert np.array_equal(rollout_times(1.0, 0.25, None), [0, 0.25, 0.5, 0.75, 1.0])
+
+
+def test_rollout_times_refuse_absurd_requests():
+    with pytest.raises(InvalidInputError, match="at most 10 000 000"):
+        rollout_times(1.0, 1e-9, None)

@@ -1,0 +1,44 @@
+"""The command line."""
+
+import json
+
+from typer.testing import CliRunner
+
+from hrca import __version__
+from hrca.cli import app
+
+runner = CliRunner()
+
+
+def test_help_lists_the_commands():
+    result = runner.invoke(app, ["--help"])
+    assert result.exit_code == 0
+    for command in ("demo", "lasa"):
+        assert command in result.output
+
+
+def test_version():
+    result = runner.invoke(app, ["--version"])
+    assert result.exit_code == 0
+    assert __version__ in result.output
+
+
+def test_demo_writes_a_skill_and_a_plot(tmp_path):
+    result = runner.invoke(app, ["demo", "--out", str(tmp_path), "--goals", "2", "--seed", "3"])
+    assert result.exit_code == 0, result.output
+    assert "Reproduction of the demonstration" in result.output
+    skill = json.loads((tmp_path / "dmp_demo_skill.json").read_text())
+    assert skill["format"] == "hrca.dmp.pose"
+    assert (tmp_path / "dmp_demo.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_lasa_command_reports_the_mean(tmp_path):
+    result = runner.invoke(app, ["lasa", "--shape", "Angle", "--shape", "Line"])
+    assert result.exit_code == 0, result.output
+    assert "Mean RMSE over 2 shapes" in result.output
+
+
+def test_lasa_unknown_shape_fails_cleanly():
+    result = runner.invoke(app, ["lasa", "--shape", "Circle"])
+    assert result.exit_code == 1
+    assert "no shape 'Circle'" in result.output
