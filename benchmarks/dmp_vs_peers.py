@@ -26,6 +26,11 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
+from hrca.dmp import PoseDMP
+from hrca.dmp.demonstration import resample as hrca_resample
+from hrca.dmp.demonstration import resample_quaternions
+from hrca.geometry import Pose, quat_angle, quat_exp, quat_multiply
+
 DT = 0.002  # demonstration / output step [s]
 N_SAMPLES = 2000  # 2000 samples at 2 ms: t = 0 ... 3.998 s
 N_BASIS = 50  # basis functions per dimension
@@ -37,51 +42,19 @@ NEW_GOAL_ROTVEC = np.deg2rad(15.0) * np.array([0.0, 0.6, 0.8])  # 15 deg, world 
 Array = np.ndarray
 
 
-# --------------------------------------------------------------------------- geometry
-
-
-def quat_mul(a: Array, b: Array) -> Array:
-    """Hamilton product of quaternions (..., 4) in w, x, y, z order."""
-    aw, ax, ay, az = np.moveaxis(a, -1, 0)
-    bw, bx, by, bz = np.moveaxis(b, -1, 0)
-    return np.stack(
-        [
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ],
-        axis=-1,
-    )
-
-
 def quat_from_rotvec(r: Array) -> Array:
     """Unit quaternions (..., 4) w, x, y, z from rotation vectors (..., 3) [rad]."""
-    r = np.asarray(r, dtype=float)
-    angle = np.linalg.norm(r, axis=-1, keepdims=True)
-    half = 0.5 * angle
-    # sin(a/2)/a, with its series near zero
-    scale = np.where(angle > 1e-8, np.sin(half) / np.where(angle > 1e-8, angle, 1.0), 0.5)
-    return np.concatenate([np.cos(half), scale * r], axis=-1)
+    return quat_exp(0.5 * np.asarray(r, dtype=float))
 
 
 def orientation_error_deg(q1: Array, q2: Array) -> Array:
-    """Sign-aware angle between quaternions: 2 arccos(min(1, |<q1, q2>|)) in degrees."""
-    q1 = q1 / np.linalg.norm(q1, axis=-1, keepdims=True)
-    q2 = q2 / np.linalg.norm(q2, axis=-1, keepdims=True)
-    dot = np.abs(np.sum(q1 * q2, axis=-1))
-    return np.rad2deg(2.0 * np.arccos(np.minimum(1.0, dot)))
+    """Sign-aware angle between unit quaternions (..., 4), in degrees."""
+    return np.rad2deg(quat_angle(q1, q2))
 
 
 def resample(times: Array, pos: Array, quat: Array, t_new: Array) -> tuple[Array, Array]:
-    """Linear (positions) and normalised-lerp (quaternions) resampling onto ``t_new``."""
-    pos_new = np.stack([np.interp(t_new, times, pos[:, k]) for k in range(3)], axis=1)
-    idx = np.clip(np.searchsorted(times, t_new, side="right") - 1, 0, len(times) - 2)
-    w = np.clip((t_new - times[idx]) / (times[idx + 1] - times[idx]), 0.0, 1.0)[:, None]
-    qa, qb = quat[idx], quat[idx + 1]
-    qb = np.where(np.sum(qa * qb, axis=1, keepdims=True) < 0.0, -qb, qb)
-    q = (1.0 - w) * qa + w * qb
-    return pos_new, q / np.linalg.norm(q, axis=1, keepdims=True)
+    """Linear (positions) and slerp (quaternions) resampling onto ``t_new``."""
+    return hrca_resample(times, pos, t_new), resample_quaternions(times, quat, t_new)
 
 
 # ------------------------------------------------------------------------ demonstration
@@ -123,13 +96,13 @@ def make_demo(seed: int = SEED, n_samples: int = N_SAMPLES, dt: float = DT):
     axis /= np.linalg.norm(axis)
     rotvec = np.deg2rad(45.0) * axis * s + wiggle(np.deg2rad(8.0))
     q0 = quat_from_rotvec(np.array([2.8, 0.4, -0.3]))  # a tool-down-ish start
-    quaternions = quat_mul(quat_from_rotvec(rotvec), q0)
+    quaternions = quat_multiply(quat_from_rotvec(rotvec), q0)
     return times, positions, quaternions
 
 
 def moved_goal(position: Array, quaternion: Array) -> Array:
     """The demo goal shifted by NEW_GOAL_SHIFT and rotated by NEW_GOAL_ROTVEC, as (7,)."""
-    q = quat_mul(quat_from_rotvec(NEW_GOAL_ROTVEC), quaternion)
+    q = quat_multiply(quat_from_rotvec(NEW_GOAL_ROTVEC), quaternion)
     return np.concatenate([position + NEW_GOAL_SHIFT, q])
 
 
@@ -139,7 +112,7 @@ def random_goals(position: Array, quaternion: Array, n: int, seed: int = SEED) -
     axes = rng.normal(size=(n, 3))
     axes /= np.linalg.norm(axes, axis=1, keepdims=True)
     rot = axes * np.deg2rad(rng.uniform(0.0, 20.0, (n, 1)))
-    quats = quat_mul(quat_from_rotvec(rot), np.broadcast_to(quaternion, (n, 4)))
+    quats = quat_multiply(quat_from_rotvec(rot), np.broadcast_to(quaternion, (n, 4)))
     return np.hstack([position + rng.uniform(-0.05, 0.05, (n, 3)), quats])
 
 
@@ -217,21 +190,13 @@ class HrcaAdapter:
     name = "hrca"
 
     def __init__(self) -> None:
-        from hrca.dmp import PoseDMP
-        from hrca.geometry import Pose
-
-        self._dmp = PoseDMP
-        self._pose = Pose
-        try:
-            self.version = importlib.metadata.version("hrca")
-        except importlib.metadata.PackageNotFoundError:
-            self.version = "?"
+        self.version = importlib.metadata.version("hrca")
 
     def fit(self, times: Array, positions: Array, quaternions: Array) -> Any:
-        return self._dmp.fit(times, positions, quaternions, n_basis=N_BASIS)
+        return PoseDMP.fit(times, positions, quaternions, n_basis=N_BASIS)
 
     def rollout(self, model: Any, goal: Array | None = None, until: float | None = None):
-        pose = None if goal is None else self._pose(position=goal[:3], quaternion=goal[3:])
+        pose = None if goal is None else Pose(position=goal[:3], quaternion=goal[3:])
         traj = model.rollout(goal=pose, dt=DT, until=until)
         return Rollout(
             np.asarray(traj.times), np.asarray(traj.positions), np.asarray(traj.quaternions)
@@ -328,7 +293,7 @@ def cpu_model() -> str:
     return platform.processor() or "unknown CPU"
 
 
-def machine_line(peer_version: str, hrca_version: str | None) -> str:
+def machine_line(peer_version: str, hrca_version: str) -> str:
     """One line describing the machine and the library versions."""
     cores = os.cpu_count()
     try:
@@ -342,7 +307,7 @@ def machine_line(peer_version: str, hrca_version: str | None) -> str:
         f"numpy {np.__version__}",
         f"movement-primitives {peer_version}",
         f"pytransform3d {importlib.metadata.version('pytransform3d')}",
-        f"hrca {hrca_version}" if hrca_version else "hrca n/a",
+        f"hrca {hrca_version}",
         f"Python loop {python_loop_ns():.0f} ns/iter",
     ]
     return " · ".join(parts)
@@ -376,7 +341,7 @@ def _ratio(peer: float | None, ours: float | None) -> str:
     return f"{peer / ours:.3g}×"
 
 
-def build_table(hrca: dict | None, peer: dict, n_goals: int, repeats: int) -> Table:
+def build_table(hrca: dict, peer: dict, n_goals: int, repeats: int) -> Table:
     """Rich table: one row per metric, one column per library, plus peer ÷ hrca."""
     table = Table(title="6-DoF DMP: hrca vs movement_primitives", title_justify="left")
     table.add_column("metric")
@@ -396,7 +361,7 @@ def build_table(hrca: dict | None, peer: dict, n_goals: int, repeats: int) -> Ta
         ("new goal: position drift T → 1.25 T [mm]", "drift_mm", 1.0, 2),
     ]
     for label, key, scale, digits in rows:
-        ours = None if hrca is None else hrca[key] * scale
+        ours = hrca[key] * scale
         theirs = peer[key] * scale
         table.add_row(escape(label), _fmt(ours, digits), _fmt(theirs, digits), _ratio(theirs, ours))
     return table
@@ -427,18 +392,8 @@ def main(argv: list[str] | None = None) -> int:
             "pip install -e '.\\[bench]'"
         )
         return 2
-    try:
-        hrca_lib: HrcaAdapter | None = HrcaAdapter()
-    except ImportError as exc:
-        hrca_lib = None
-        console.print(
-            f"[yellow]hrca.dmp is not importable ({escape(str(exc))}); showing the peer only."
-        )
-
-    console.print(
-        escape(machine_line(peer_lib.version, hrca_lib.version if hrca_lib else None)),
-        highlight=False,
-    )
+    hrca_lib = HrcaAdapter()
+    console.print(escape(machine_line(peer_lib.version, hrca_lib.version)), highlight=False)
     demo = make_demo(args.seed)
     times, positions, quaternions = demo
     rot = orientation_error_deg(quaternions[0], quaternions).max()
@@ -454,29 +409,22 @@ def main(argv: list[str] | None = None) -> int:
         "before timing (hrca JIT-compiles its integrators with numba on first use)."
     )
 
-    results: dict[str, dict | None] = {"hrca": None}
-    if hrca_lib is not None:
-        results["hrca"] = benchmark(hrca_lib, demo, n_goals, repeats)
-    results["peer"] = benchmark(peer_lib, demo, n_goals, repeats)
-    hrca_res, peer_res = results["hrca"], results["peer"]
+    hrca_res = benchmark(hrca_lib, demo, n_goals, repeats)
+    peer_res = benchmark(peer_lib, demo, n_goals, repeats)
 
     console.print(build_table(hrca_res, peer_res, n_goals, repeats))
     goal = moved_goal(positions[-1], quaternions[-1])
     console.print(
         f"new goal: demo goal moved by {1e2 * np.linalg.norm(NEW_GOAL_SHIFT):.1f} cm and "
         f"rotated by {orientation_error_deg(goal[3:], quaternions[-1]):.1f} deg; "
-        f"{n_goals} goals: uniform ±5 cm, random axis, 0-20 deg. Orientation errors use "
-        "2·arccos(min(1, |<q1, q2>|)), whose float64 floor is ~3e-6 deg."
+        f"{n_goals} goals: uniform ±5 cm, random axis, 0-20 deg. Orientation errors are "
+        "sign-aware rotation angles (hrca.geometry.quat_angle)."
     )
     console.print(
         f"batch: hrca = one rollout_batch call (median of {hrca_res['batch_repeats']}); "
         "peer = configure + open_loop per goal (1 run)."
-        if hrca_res
-        else "batch: peer = configure + open_loop per goal (1 run)."
     )
     for name, res in (("hrca", hrca_res), ("peer", peer_res)):
-        if res is None:
-            continue
         console.print(
             f"{name}: cold first rollout {1e3 * res['cold_rollout_s']:.1f} ms; "
             f"batch output {res['batch_shape']}; batch member 0 vs single rollout "
