@@ -57,18 +57,23 @@ class RadialBasis:
     def features(self, s: NDArray) -> NDArray:
         """Feature matrix Φ (N, n_basis) at phases s (N,): f = Φ w for weights w (n_basis, n)."""
         fractions = -np.log(np.asarray(s, dtype=np.float64)) / self.alpha_s
-        return _gaussians(fractions, self.fractions, self.time_width)
+        first, spacing = self.fractions[0], self.fractions[1] - self.fractions[0]
+        return _gaussians(fractions, first, spacing, self.fractions.size, self.time_width)
 
 
 @njit(cache=True)
-def _gaussians(x, centres, width):
-    """exp(−(x_k − c_i)² / 2 width²) (N, n) for x (N,), c (n,); 0 beyond 9 widths (< e⁻⁴⁰)."""
-    out = np.zeros((x.size, centres.size))
+def _gaussians(x, first, spacing, n, width):
+    """exp(−(x_k − c_i)² / 2 width²) (N, n) at x (N,) for centres c_i = first + i · spacing,
+    left at 0 beyond 9 widths (< e⁻⁴⁰)."""
+    out = np.zeros((x.size, n))
+    reach = 9.0 * width
+    scale = 1.0 / width
     for k in range(x.size):
-        for i in range(centres.size):
-            u = (x[k] - centres[i]) / width
-            if abs(u) < 9.0:
-                out[k, i] = np.exp(-0.5 * u * u)
+        low = max(0, int(np.ceil((x[k] - reach - first) / spacing)))
+        high = min(n, int(np.floor((x[k] + reach - first) / spacing)) + 1)
+        for i in range(low, high):
+            u = (x[k] - first - i * spacing) * scale
+            out[k, i] = np.exp(-0.5 * u * u)
     return out
 
 

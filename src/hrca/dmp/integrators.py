@@ -6,7 +6,7 @@ that is linear between output samples (first-order hold): no step-size error at 
 
 Orientation (Ude et al. 2014): ``τ η̇ = α_z(β_z 2 log(g ∗ q̄) − η) + f``, ``τ q̇ = ½ η ∗ q`` is
 integrated with the second-order Runge–Kutta–Munthe-Kaas method on the unit quaternions,
-using the exponential map (q stays unit) and substeps of at most `max_substep` of τ.
+using the exponential map (q stays unit) and substeps of at most MAX_SUBSTEP · τ.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 from scipy.linalg import expm
 
 #: Largest RKMK substep of the orientation integrator, as a fraction of τ.
-MAX_SUBSTEP = 5e-4
+MAX_SUBSTEP = 1e-3
 
 
 @lru_cache(maxsize=64)
@@ -198,3 +198,16 @@ def integrate_quaternion(
             etas[b, k + 1, 0] = n0
             etas[b, k + 1, 1] = n1
             etas[b, k + 1, 2] = n2
+
+
+@njit(cache=True)
+def rotation_errors(targets, quaternions):
+    """2 log(t ∗ q̄) (N, 3): the shortest rotation vectors [rad] (base frame) that turn unit
+    quaternions (N, 4) onto targets (N, 4)."""
+    out = np.empty((targets.shape[0], 3))
+    for k in range(targets.shape[0]):
+        q = quaternions[k]
+        out[k, 0], out[k, 1], out[k, 2] = _rotation_vector_to_goal(
+            targets[k], q[0], q[1], q[2], q[3]
+        )
+    return out

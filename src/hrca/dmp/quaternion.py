@@ -18,14 +18,11 @@ from numpy.typing import ArrayLike, NDArray
 from hrca.dmp.canonical import rollout_clock
 from hrca.dmp.demonstration import resample_quaternions
 from hrca.dmp.forcing import ForcingTerm, PathFit
-from hrca.dmp.integrators import MAX_SUBSTEP, integrate_quaternion
+from hrca.dmp.integrators import MAX_SUBSTEP, integrate_quaternion, rotation_errors
 from hrca.dmp.settings import DMPSettings, settings_from_options
 from hrca.errors import InvalidInputError
 from hrca.geometry import (
-    quat_conjugate,
     quat_continuous,
-    quat_log,
-    quat_multiply,
     quat_normalize,
 )
 from hrca.jsonfile import load_document, read_json, write_json
@@ -111,7 +108,7 @@ class QuaternionDMP:
             rollout = dmp._integrate(
                 start[None], goal[None], demo.tau, fit.times, fit.features @ weights
             )
-            residual = 2.0 * quat_log(quat_multiply(path, quat_conjugate(rollout.quaternions[0])))
+            residual = rotation_errors(path, rollout.quaternions[0])
             weights += fit.weights(residual)
             previous, largest = largest, np.abs(residual).max()
             if largest < CONVERGED_RAD or largest > 0.5 * previous:
