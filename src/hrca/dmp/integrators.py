@@ -139,6 +139,21 @@ def _rotate_by(w0, w1, w2, step, q0, q1, q2, q3):
     return p0 / norm, p1 / norm, p2 / norm, p3 / norm
 
 
+@njit(cache=True, inline="always")
+def _eta_rate(forcing, k, fraction, g, tau, alpha_z, beta_z, q0, q1, q2, q3, n0, n1, n2):
+    """η̇ = (α_z (β_z 2 log(g ∗ q̄) − η) + f) / τ, with f linear between samples k and k + 1
+    and taken `fraction` of the way."""
+    e0, e1, e2 = _rotation_vector_to_goal(g, q0, q1, q2, q3)
+    f0 = forcing[k, 0] + fraction * (forcing[k + 1, 0] - forcing[k, 0])
+    f1 = forcing[k, 1] + fraction * (forcing[k + 1, 1] - forcing[k, 1])
+    f2 = forcing[k, 2] + fraction * (forcing[k + 1, 2] - forcing[k, 2])
+    return (
+        (alpha_z * (beta_z * e0 - n0) + f0) / tau,
+        (alpha_z * (beta_z * e1 - n1) + f1) / tau,
+        (alpha_z * (beta_z * e2 - n2) + f2) / tau,
+    )
+
+
 @njit(cache=True)
 def integrate_quaternion(
     times, tau, alpha_z, beta_z, n_substeps, start, goal, forcing, quaternions, etas
@@ -164,33 +179,30 @@ def integrate_quaternion(
         for k in range(n_samples - 1):
             h = (times[k + 1] - times[k]) / n_substeps
             for j in range(n_substeps):
-                a = j / n_substeps
-                m = (j + 0.5) / n_substeps
-                # Stage 1 at the start of the substep.
-                e0, e1, e2 = _rotation_vector_to_goal(g, q0, q1, q2, q3)
-                fa0 = forcing[k, 0] + a * (forcing[k + 1, 0] - forcing[k, 0])
-                fa1 = forcing[k, 1] + a * (forcing[k + 1, 1] - forcing[k, 1])
-                fa2 = forcing[k, 2] + a * (forcing[k + 1, 2] - forcing[k, 2])
-                d0 = (alpha_z * (beta_z * e0 - n0) + fa0) / tau
-                d1 = (alpha_z * (beta_z * e1 - n1) + fa1) / tau
-                d2 = (alpha_z * (beta_z * e2 - n2) + fa2) / tau
-                # Stage 2 at the midpoint.
-                half = 0.5 * h
-                m0, m1, m2, m3 = _rotate_by(n0 / tau, n1 / tau, n2 / tau, half, q0, q1, q2, q3)
-                h0 = n0 + half * d0
-                h1 = n1 + half * d1
-                h2 = n2 + half * d2
-                e0, e1, e2 = _rotation_vector_to_goal(g, m0, m1, m2, m3)
-                fm0 = forcing[k, 0] + m * (forcing[k + 1, 0] - forcing[k, 0])
-                fm1 = forcing[k, 1] + m * (forcing[k + 1, 1] - forcing[k, 1])
-                fm2 = forcing[k, 2] + m * (forcing[k + 1, 2] - forcing[k, 2])
-                d0 = (alpha_z * (beta_z * e0 - h0) + fm0) / tau
-                d1 = (alpha_z * (beta_z * e1 - h1) + fm1) / tau
-                d2 = (alpha_z * (beta_z * e2 - h2) + fm2) / tau
+                # Stage 1 at the start of the substep, stage 2 at its midpoint.
+                d0, d1, d2 = _eta_rate(
+                    forcing, k, j / n_substeps, g, tau, alpha_z, beta_z, q0, q1, q2, q3, n0, n1, n2
+                )
+                m0, m1, m2, m3 = _rotate_by(n0 / tau, n1 / tau, n2 / tau, 0.5 * h, q0, q1, q2, q3)
+                h0, h1, h2 = n0 + 0.5 * h * d0, n1 + 0.5 * h * d1, n2 + 0.5 * h * d2
+                d0, d1, d2 = _eta_rate(
+                    forcing,
+                    k,
+                    (j + 0.5) / n_substeps,
+                    g,
+                    tau,
+                    alpha_z,
+                    beta_z,
+                    m0,
+                    m1,
+                    m2,
+                    m3,
+                    h0,
+                    h1,
+                    h2,
+                )
                 q0, q1, q2, q3 = _rotate_by(h0 / tau, h1 / tau, h2 / tau, h, q0, q1, q2, q3)
-                n0 += h * d0
-                n1 += h * d1
-                n2 += h * d2
+                n0, n1, n2 = n0 + h * d0, n1 + h * d1, n2 + h * d2
             quaternions[b, k + 1, 0] = q0
             quaternions[b, k + 1, 1] = q1
             quaternions[b, k + 1, 2] = q2

@@ -8,7 +8,6 @@ demonstration cannot blow up when it moves at run time.
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 from typing import Any
 
@@ -19,13 +18,10 @@ from hrca.dmp.canonical import rollout_clock
 from hrca.dmp.demonstration import resample
 from hrca.dmp.forcing import ForcingTerm, PathFit
 from hrca.dmp.integrators import linear_rollout
-from hrca.dmp.settings import DMPSettings, settings_from_options
+from hrca.dmp.primitive import Primitive
+from hrca.dmp.settings import settings_from_options
 from hrca.errors import InvalidInputError
-from hrca.jsonfile import load_document, read_json, write_json
-from hrca.validation import broadcast_batches, finite_array, positive_float, vector_batch
-
-FORMAT = "hrca.dmp.position"
-VERSION = 1
+from hrca.validation import broadcast_batches, finite_array, vector_batch
 
 
 @dataclass(frozen=True, eq=False)
@@ -37,32 +33,11 @@ class PositionTrajectory:
     velocities: NDArray
 
 
-class PositionDMP:
-    """A DMP in n dimensions learned from one demonstration.
+class PositionDMP(Primitive):
+    """A DMP in n dimensions learned from one demonstration (start, goal: (n,)); the
+    parameters are those of `Primitive`."""
 
-    Parameters
-    ----------
-    start, goal : ndarray, shape (n,)
-        The demonstration's first and last sample.
-    forcing : ForcingTerm
-        The learned forcing term, weights (n_basis, n).
-    tau : float
-        The demonstration's duration [s].
-    dt : float
-        The demonstration's mean sample step [s], the default output step.
-    """
-
-    def __init__(self, start: NDArray, goal: NDArray, forcing: ForcingTerm, tau: float, dt: float):
-        self.start = start
-        self.goal = goal
-        self.forcing = forcing
-        self.tau = tau
-        self.dt = dt
-
-    @property
-    def settings(self) -> DMPSettings:
-        """Gains and fit options."""
-        return self.forcing.settings
+    FORMAT = "hrca.dmp.position"
 
     @property
     def n_dims(self) -> int:
@@ -145,37 +120,3 @@ class PositionDMP:
             times, tau, s.alpha_z, s.beta_z, starts, goals, forcing
         )
         return PositionTrajectory(times, positions, velocities)
-
-    def to_dict(self) -> dict[str, Any]:
-        """The documented JSON form (docs/file-formats.md)."""
-        return {
-            "format": FORMAT,
-            "version": VERSION,
-            "settings": self.settings.to_dict(),
-            "tau": self.tau,
-            "dt": self.dt,
-            "start": self.start.tolist(),
-            "goal": self.goal.tolist(),
-            "weights": self.forcing.weights.tolist(),
-        }
-
-    @classmethod
-    def from_dict(cls, document: dict[str, Any]) -> PositionDMP:
-        """Inverse of `to_dict`; raises InvalidInputError or KeyError on bad content."""
-        settings = DMPSettings.from_dict(document["settings"])
-        start = finite_array("start", document["start"], (None,))
-        goal = finite_array("goal", document["goal"], (start.size,))
-        weights = finite_array("weights", document["weights"], (settings.n_basis, start.size))
-        tau = positive_float("tau", document["tau"])
-        return cls(
-            start, goal, ForcingTerm(weights, settings), tau, positive_float("dt", document["dt"])
-        )
-
-    def save(self, path: str | os.PathLike) -> None:
-        """Write the DMP as a JSON file (atomic)."""
-        write_json(path, self.to_dict())
-
-    @classmethod
-    def load(cls, path: str | os.PathLike) -> PositionDMP:
-        """Read a DMP written by `save`; raises FileFormatError naming what is wrong."""
-        return load_document(cls.from_dict, read_json(path, FORMAT, {VERSION}), path)

@@ -8,7 +8,6 @@ integrates on the unit quaternions with the exponential map, so q stays unit.
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 from typing import Any
 
@@ -19,17 +18,14 @@ from hrca.dmp.canonical import rollout_clock
 from hrca.dmp.demonstration import resample_quaternions
 from hrca.dmp.forcing import ForcingTerm, PathFit
 from hrca.dmp.integrators import MAX_SUBSTEP, integrate_quaternion, rotation_errors
-from hrca.dmp.settings import DMPSettings, settings_from_options
+from hrca.dmp.primitive import Primitive
+from hrca.dmp.settings import settings_from_options
 from hrca.errors import InvalidInputError
 from hrca.geometry import (
     quat_continuous,
     quat_normalize,
 )
-from hrca.jsonfile import load_document, read_json, write_json
-from hrca.validation import broadcast_batches, finite_array, positive_float, vector_batch
-
-FORMAT = "hrca.dmp.quaternion"
-VERSION = 1
+from hrca.validation import broadcast_batches, finite_array, vector_batch
 
 #: Gauss-Newton iterations of the fit at most; they also end once the largest path error is
 #: below CONVERGED_RAD [rad] or shrinks by less than half in one iteration.
@@ -47,32 +43,22 @@ class OrientationTrajectory:
     angular_velocities: NDArray
 
 
-class QuaternionDMP:
-    """An orientation DMP learned from one demonstration.
+class QuaternionDMP(Primitive):
+    """An orientation DMP learned from one demonstration (start, goal: unit quaternions
+    (4,) (w, x, y, z); forcing weights (n_basis, 3)); the parameters are those of
+    `Primitive`."""
 
-    Parameters
-    ----------
-    start, goal : ndarray, shape (4,)
-        The demonstration's first and last orientation (w, x, y, z).
-    forcing : ForcingTerm
-        The learned forcing term, weights (n_basis, 3).
-    tau : float
-        The demonstration's duration [s].
-    dt : float
-        The demonstration's mean sample step [s], the default output step.
-    """
+    FORMAT = "hrca.dmp.quaternion"
 
-    def __init__(self, start: NDArray, goal: NDArray, forcing: ForcingTerm, tau: float, dt: float):
-        self.start = start
-        self.goal = goal
-        self.forcing = forcing
-        self.tau = tau
-        self.dt = dt
+    @classmethod
+    def endpoint(cls, name: str, value: ArrayLike, size: int | None) -> NDArray:
+        """A unit quaternion (4,) read from outside."""
+        return quat_normalize(finite_array(name, value, (4,)))
 
-    @property
-    def settings(self) -> DMPSettings:
-        """Gains and fit options."""
-        return self.forcing.settings
+    @classmethod
+    def forcing_width(cls, endpoint_size: int) -> int:
+        """The forcing term is a rotation vector: 3 columns."""
+        return 3
 
     @classmethod
     def fit(cls, times: ArrayLike, quaternions: ArrayLike, n_basis: int = 50, **options: Any):
@@ -160,37 +146,3 @@ class QuaternionDMP:
             times, tau, a, b, n_substeps, starts, goals, forcing, quaternions, etas
         )
         return OrientationTrajectory(times, quaternions, etas / tau)
-
-    def to_dict(self) -> dict[str, Any]:
-        """The documented JSON form (docs/file-formats.md)."""
-        return {
-            "format": FORMAT,
-            "version": VERSION,
-            "settings": self.settings.to_dict(),
-            "tau": self.tau,
-            "dt": self.dt,
-            "start": self.start.tolist(),
-            "goal": self.goal.tolist(),
-            "weights": self.forcing.weights.tolist(),
-        }
-
-    @classmethod
-    def from_dict(cls, document: dict[str, Any]) -> QuaternionDMP:
-        """Inverse of `to_dict`; raises InvalidInputError or KeyError on bad content."""
-        settings = DMPSettings.from_dict(document["settings"])
-        start = quat_normalize(finite_array("start", document["start"], (4,)))
-        goal = quat_normalize(finite_array("goal", document["goal"], (4,)))
-        weights = finite_array("weights", document["weights"], (settings.n_basis, 3))
-        tau = positive_float("tau", document["tau"])
-        return cls(
-            start, goal, ForcingTerm(weights, settings), tau, positive_float("dt", document["dt"])
-        )
-
-    def save(self, path: str | os.PathLike) -> None:
-        """Write the DMP as a JSON file (atomic)."""
-        write_json(path, self.to_dict())
-
-    @classmethod
-    def load(cls, path: str | os.PathLike) -> QuaternionDMP:
-        """Read a DMP written by `save`; raises FileFormatError naming what is wrong."""
-        return load_document(cls.from_dict, read_json(path, FORMAT, {VERSION}), path)
