@@ -140,17 +140,18 @@ def _rotate_by(w0, w1, w2, step, q0, q1, q2, q3):
 
 
 @njit(cache=True, inline="always")
-def _eta_rate(forcing, k, fraction, g, tau, alpha_z, beta_z, q0, q1, q2, q3, n0, n1, n2):
-    """η̇ = (α_z (β_z 2 log(g ∗ q̄) − η) + f) / τ, with f linear between samples k and k + 1
-    and taken `fraction` of the way."""
-    e0, e1, e2 = _rotation_vector_to_goal(g, q0, q1, q2, q3)
+def _eta_rate(forcing, k, fraction, g, gains, q, eta):
+    """η̇ = (α_z (β_z 2 log(g ∗ q̄) − η) + f) / τ for gains = (τ, α_z, β_z), q and η tuples,
+    with f linear between samples k and k + 1 and taken `fraction` of the way."""
+    tau, alpha_z, beta_z = gains
+    e0, e1, e2 = _rotation_vector_to_goal(g, q[0], q[1], q[2], q[3])
     f0 = forcing[k, 0] + fraction * (forcing[k + 1, 0] - forcing[k, 0])
     f1 = forcing[k, 1] + fraction * (forcing[k + 1, 1] - forcing[k, 1])
     f2 = forcing[k, 2] + fraction * (forcing[k + 1, 2] - forcing[k, 2])
     return (
-        (alpha_z * (beta_z * e0 - n0) + f0) / tau,
-        (alpha_z * (beta_z * e1 - n1) + f1) / tau,
-        (alpha_z * (beta_z * e2 - n2) + f2) / tau,
+        (alpha_z * (beta_z * e0 - eta[0]) + f0) / tau,
+        (alpha_z * (beta_z * e1 - eta[1]) + f1) / tau,
+        (alpha_z * (beta_z * e2 - eta[2]) + f2) / tau,
     )
 
 
@@ -167,6 +168,7 @@ def integrate_quaternion(
     """
     n_batch = start.shape[0]
     n_samples = times.shape[0]
+    gains = (tau, alpha_z, beta_z)
     for b in range(n_batch):
         g = goal[b]
         q0, q1, q2, q3 = start[b, 0], start[b, 1], start[b, 2], start[b, 3]
@@ -180,27 +182,12 @@ def integrate_quaternion(
             h = (times[k + 1] - times[k]) / n_substeps
             for j in range(n_substeps):
                 # Stage 1 at the start of the substep, stage 2 at its midpoint.
-                d0, d1, d2 = _eta_rate(
-                    forcing, k, j / n_substeps, g, tau, alpha_z, beta_z, q0, q1, q2, q3, n0, n1, n2
-                )
+                q, eta = (q0, q1, q2, q3), (n0, n1, n2)
+                d0, d1, d2 = _eta_rate(forcing, k, j / n_substeps, g, gains, q, eta)
                 m0, m1, m2, m3 = _rotate_by(n0 / tau, n1 / tau, n2 / tau, 0.5 * h, q0, q1, q2, q3)
                 h0, h1, h2 = n0 + 0.5 * h * d0, n1 + 0.5 * h * d1, n2 + 0.5 * h * d2
-                d0, d1, d2 = _eta_rate(
-                    forcing,
-                    k,
-                    (j + 0.5) / n_substeps,
-                    g,
-                    tau,
-                    alpha_z,
-                    beta_z,
-                    m0,
-                    m1,
-                    m2,
-                    m3,
-                    h0,
-                    h1,
-                    h2,
-                )
+                mid_q, mid_eta = (m0, m1, m2, m3), (h0, h1, h2)
+                d0, d1, d2 = _eta_rate(forcing, k, (j + 0.5) / n_substeps, g, gains, mid_q, mid_eta)
                 q0, q1, q2, q3 = _rotate_by(h0 / tau, h1 / tau, h2 / tau, h, q0, q1, q2, q3)
                 n0, n1, n2 = n0 + h * d0, n1 + h * d1, n2 + h * d2
             quaternions[b, k + 1, 0] = q0

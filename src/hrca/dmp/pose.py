@@ -13,6 +13,7 @@ from numpy.typing import ArrayLike, NDArray
 from hrca.dmp.canonical import rollout_clock
 from hrca.dmp.forcing import PathFit
 from hrca.dmp.position import PositionDMP
+from hrca.dmp.primitive import first_of_batch
 from hrca.dmp.quaternion import QuaternionDMP
 from hrca.dmp.settings import DMPSettings, settings_from_options
 from hrca.errors import InvalidInputError
@@ -144,14 +145,7 @@ class PoseDMP:
                 raise InvalidInputError(
                     f"{name} must be a Pose or None, got {type(value).__name__}"
                 )
-        batch = self.rollout_batch(start, goal, duration, dt, until)
-        return PoseTrajectory(
-            batch.times,
-            batch.positions[0],
-            batch.quaternions[0],
-            batch.velocities[0],
-            batch.angular_velocities[0],
-        )
+        return first_of_batch(self.rollout_batch(start, goal, duration, dt, until))
 
     def rollout_batch(
         self,
@@ -170,10 +164,10 @@ class PoseDMP:
         )
         tau, times = rollout_clock(self.tau, self.position.dt, duration, dt, until)
         features = self.position.forcing.features(times, tau)
-        translation = self.position._integrate(
+        translation = self.position.integrate(
             starts[:, :3], goals[:, :3], tau, times, features @ self.position.forcing.weights
         )
-        rotation = self.orientation._integrate(
+        rotation = self.orientation.integrate(
             quat_normalize(starts[:, 3:]),
             quat_normalize(goals[:, 3:]),
             tau,

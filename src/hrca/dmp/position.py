@@ -14,14 +14,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from hrca.dmp.canonical import rollout_clock
 from hrca.dmp.demonstration import resample
 from hrca.dmp.forcing import ForcingTerm, PathFit
 from hrca.dmp.integrators import linear_rollout
 from hrca.dmp.primitive import Primitive
 from hrca.dmp.settings import settings_from_options
 from hrca.errors import InvalidInputError
-from hrca.validation import broadcast_batches, finite_array, vector_batch
+from hrca.validation import finite_array
 
 
 @dataclass(frozen=True, eq=False)
@@ -77,40 +76,7 @@ class PositionDMP(Primitive):
         weights = fit.weights(path - np.outer(fit.homogeneous, start - goal))
         return cls(start, goal, ForcingTerm(weights, fit.settings), demo.tau, demo.dt)
 
-    def rollout(
-        self,
-        start: ArrayLike | None = None,
-        goal: ArrayLike | None = None,
-        duration: float | None = None,
-        dt: float | None = None,
-        until: float | None = None,
-    ) -> PositionTrajectory:
-        """Generate the movement from start (n,) to goal (n,) (None: the demonstration's).
-
-        duration [s] scales the movement in time (default: the demonstration's); dt [s] is
-        the output step (default: the demonstration's); until [s] ≥ duration integrates past
-        the end. Returns positions and velocities (N, n), starting at rest.
-        """
-        batch = self.rollout_batch(start, goal, duration, dt, until)
-        return PositionTrajectory(batch.times, batch.positions[0], batch.velocities[0])
-
-    def rollout_batch(
-        self,
-        starts: ArrayLike | None = None,
-        goals: ArrayLike | None = None,
-        duration: float | None = None,
-        dt: float | None = None,
-        until: float | None = None,
-    ) -> PositionTrajectory:
-        """Like `rollout` for B movements at once: starts, goals (B, n) or (n,) or None."""
-        starts, goals = broadcast_batches(
-            starts=vector_batch("starts", starts, self.n_dims, self.start),
-            goals=vector_batch("goals", goals, self.n_dims, self.goal),
-        )
-        tau, times = rollout_clock(self.tau, self.dt, duration, dt, until)
-        return self._integrate(starts, goals, tau, times, self.forcing(times, tau))
-
-    def _integrate(
+    def integrate(
         self, starts: NDArray, goals: NDArray, tau: float, times: NDArray, forcing: NDArray
     ) -> PositionTrajectory:
         """Rollouts from starts (B, n) to goals (B, n) over tau [s] at times (N,) [s], with the

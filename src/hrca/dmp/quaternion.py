@@ -14,7 +14,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from hrca.dmp.canonical import rollout_clock
 from hrca.dmp.demonstration import resample_quaternions
 from hrca.dmp.forcing import ForcingTerm, PathFit
 from hrca.dmp.integrators import MAX_SUBSTEP, integrate_quaternion, rotation_errors
@@ -25,7 +24,7 @@ from hrca.geometry import (
     quat_continuous,
     quat_normalize,
 )
-from hrca.validation import broadcast_batches, finite_array, vector_batch
+from hrca.validation import finite_array
 
 #: Gauss-Newton iterations of the fit at most; they also end once the largest path error is
 #: below CONVERGED_RAD [rad] or shrinks by less than half in one iteration.
@@ -51,9 +50,9 @@ class QuaternionDMP(Primitive):
     FORMAT = "hrca.dmp.quaternion"
 
     @classmethod
-    def endpoint(cls, name: str, value: ArrayLike, size: int | None) -> NDArray:
-        """A unit quaternion (4,) read from outside."""
-        return quat_normalize(finite_array(name, value, (4,)))
+    def normalise(cls, endpoints: NDArray) -> NDArray:
+        """Unit quaternions (..., 4); a zero or misshapen one is an InvalidInputError."""
+        return quat_normalize(endpoints)
 
     @classmethod
     def forcing_width(cls, endpoint_size: int) -> int:
@@ -91,7 +90,7 @@ class QuaternionDMP(Primitive):
         # the rotation still left from the rollout to the demonstration onto a weight step.
         largest = np.inf
         for _ in range(MAX_ITERATIONS):
-            rollout = dmp._integrate(
+            rollout = dmp.integrate(
                 start[None], goal[None], demo.tau, fit.times, fit.features @ weights
             )
             residual = rotation_errors(path, rollout.quaternions[0])
@@ -101,38 +100,7 @@ class QuaternionDMP(Primitive):
                 break
         return dmp
 
-    def rollout(
-        self,
-        start: ArrayLike | None = None,
-        goal: ArrayLike | None = None,
-        duration: float | None = None,
-        dt: float | None = None,
-        until: float | None = None,
-    ) -> OrientationTrajectory:
-        """Generate the rotation from start (4,) to goal (4,) (None: the demonstration's).
-
-        duration, dt and until [s] as in `PositionDMP.rollout`. Starts at rest.
-        """
-        batch = self.rollout_batch(start, goal, duration, dt, until)
-        return OrientationTrajectory(batch.times, batch.quaternions[0], batch.angular_velocities[0])
-
-    def rollout_batch(
-        self,
-        starts: ArrayLike | None = None,
-        goals: ArrayLike | None = None,
-        duration: float | None = None,
-        dt: float | None = None,
-        until: float | None = None,
-    ) -> OrientationTrajectory:
-        """Like `rollout` for B movements at once: starts, goals (B, 4) or (4,) or None."""
-        starts, goals = broadcast_batches(
-            starts=quat_normalize(vector_batch("starts", starts, 4, self.start)),
-            goals=quat_normalize(vector_batch("goals", goals, 4, self.goal)),
-        )
-        tau, times = rollout_clock(self.tau, self.dt, duration, dt, until)
-        return self._integrate(starts, goals, tau, times, self.forcing(times, tau))
-
-    def _integrate(
+    def integrate(
         self, starts: NDArray, goals: NDArray, tau: float, times: NDArray, forcing: NDArray
     ) -> OrientationTrajectory:
         """Rollouts from unit quaternions starts (B, 4) to goals (B, 4) over tau [s] at times
