@@ -27,8 +27,8 @@ from rich.markup import escape
 from rich.table import Table
 
 from hrca.dmp import PoseDMP
-from hrca.dmp.demonstration import resample as hrca_resample
-from hrca.dmp.demonstration import resample_quaternions
+from hrca.dmp.resampling import resample as hrca_resample
+from hrca.dmp.resampling import resample_quaternions
 from hrca.geometry import Pose, quat_angle, quat_exp, quat_multiply
 
 DT = 0.002  # demonstration / output step [s]

@@ -11,7 +11,7 @@ import os
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any, ClassVar, Self, TypeVar
 
 from hrca.errors import FileFormatError, InvalidInputError
 
@@ -29,10 +29,23 @@ def write_json(path: str | os.PathLike, document: dict[str, Any]) -> None:
             stream.write(text + "\n")
             stream.flush()
             os.fsync(stream.fileno())
+        os.chmod(temporary, 0o666 & ~_umask())  # mkstemp makes it private (0600)
         os.replace(temporary, path)
     except BaseException:
         Path(temporary).unlink(missing_ok=True)
         raise
+    directory = os.open(path.parent, os.O_RDONLY)
+    try:
+        os.fsync(directory)  # the rename itself survives a crash
+    finally:
+        os.close(directory)
+
+
+def _umask() -> int:
+    """The process's file-mode creation mask."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def read_json(path: str | os.PathLike, expected_format: str, versions: set[int]) -> dict[str, Any]:
@@ -74,3 +87,29 @@ def load_document(
         raise FileFormatError(f"{path}: missing field {error}") from error
     except (InvalidInputError, TypeError, AttributeError) as error:
         raise FileFormatError(f"{path}: {error}") from error
+
+
+class JsonDocument:
+    """A mixin for objects stored as one JSON document: set FORMAT (and VERSION) and define
+    `to_dict` / `from_dict`; `save` and `load` follow."""
+
+    FORMAT: ClassVar[str]
+    VERSION: ClassVar[int] = 1
+
+    def to_dict(self) -> dict[str, Any]:
+        """The documented JSON form, header included."""
+        raise NotImplementedError
+
+    @classmethod
+    def from_dict(cls, document: dict[str, Any]) -> Self:
+        """Inverse of `to_dict`; raises InvalidInputError or KeyError on bad content."""
+        raise NotImplementedError
+
+    def save(self, path: str | os.PathLike) -> None:
+        """Write the document to `path` (atomic)."""
+        write_json(path, self.to_dict())
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> Self:
+        """Read a document written by `save`; raises FileFormatError naming what is wrong."""
+        return load_document(cls.from_dict, read_json(path, cls.FORMAT, {cls.VERSION}), path)

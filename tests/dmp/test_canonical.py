@@ -1,10 +1,9 @@
-"""Phase, basis and output grid."""
+"""Phase and basis."""
 
 import numpy as np
 import pytest
 
-from hrca.dmp.canonical import PAD, RadialBasis, phase, rollout_times
-from hrca.errors import InvalidInputError
+from hrca.dmp.canonical import PAD, RadialBasis, phase
 
 
 def test_phase_solves_the_canonical_system():
@@ -32,15 +31,3 @@ def test_basis_dies_out_after_the_movement():
     basis = RadialBasis(n_basis=20, alpha_s=4.0, width=1.0)
     later = basis.features(phase(np.array([2.0, 3.0, 100.0]), 1.0, 4.0))
     assert np.all(later == 0.0)
-
-
-def test_rollout_times_end_exactly_at_until():
-    times = rollout_times(2.0, 0.3, 2.5)
-    assert times[-1] == 2.5
-    assert np.allclose(np.diff(times)[:-1], 0.3)
-    assert np.array_equal(rollout_times(1.0, 0.25, None), [0, 0.25, 0.5, 0.75, 1.0])
-
-
-def test_rollout_times_refuse_absurd_requests():
-    with pytest.raises(InvalidInputError, match="at most 10 000 000"):
-        rollout_times(1.0, 1e-9, None)

@@ -93,3 +93,14 @@ def test_quaternion_integrator_matches_an_ode_solver():
     ref_q = ref[:, :4] / np.linalg.norm(ref[:, :4], axis=1, keepdims=True)
     assert quat_angle(q, ref_q).max() <= 2e-7
     assert np.abs(eta - ref[:, 4:]).max() <= 5e-6
+
+
+def test_linear_rollout_handles_uneven_steps():
+    tau, a, b = 1.0, 25.0, 6.25
+    times = np.sort(np.r_[0.0, np.random.default_rng(0).uniform(0, 1, 400), 1.0])
+    forcing = np.zeros((times.size, 1))
+    positions, _ = linear_rollout(times, tau, a, b, np.array([[1.0]]), np.array([[0.0]]), forcing)
+    # Critically damped from rest: e(t) = (1 + ω t) exp(−ω t), ω = α_z / (2 τ).
+    omega = a / (2 * tau)
+    exact = (1 + omega * times) * np.exp(-omega * times)
+    assert np.abs(positions[0, :, 0] - exact).max() <= 1e-10

@@ -265,3 +265,14 @@ def test_unknown_options_name_the_valid_ones(demo):
         PoseDMP.fit(demo.times, demo.positions, demo.quaternions, alpah_z=3.0)
     with pytest.raises(InvalidInputError, match="n_basis must be an integer ≥ 6"):
         DMPSettings(n_basis=3)
+
+
+@pytest.mark.parametrize("dt", [0.02, 0.1, 0.4])
+def test_a_coarse_output_step_samples_the_same_motion(dmp, demo, rng, dt):
+    goal = moved_goal(demo, rng)
+    fine = dmp.rollout(goal=goal, dt=0.0004, until=5.0)
+    coarse = dmp.rollout(goal=goal, dt=dt, until=5.0)
+    at = np.searchsorted(fine.times, coarse.times - 1e-9)
+    assert np.allclose(fine.times[at], coarse.times, atol=1e-9)
+    assert np.abs(fine.positions[at] - coarse.positions).max() <= 1e-6
+    assert np.degrees(quat_angle(fine.quaternions[at], coarse.quaternions).max()) <= 1e-4

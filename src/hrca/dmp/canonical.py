@@ -17,9 +17,6 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from hrca.errors import InvalidInputError
-from hrca.validation import positive_float
-
 
 def phase(times: NDArray, tau: float, alpha_s: float) -> NDArray:
     """Phase s (N,) in (0, 1] at times (N,) [s] of a movement of duration tau [s]."""
@@ -75,35 +72,3 @@ def _gaussians(x, first, spacing, n, width):
             u = (x[k] - first - i * spacing) * scale
             out[k, i] = np.exp(-0.5 * u * u)
     return out
-
-
-def rollout_times(duration: float, dt: float, until: float | None) -> NDArray:
-    """Output times (N,) [s] of a rollout: steps of dt from 0, the last one ending at `until`.
-
-    `until` defaults to `duration` and must not be shorter; the last step is shortened so the
-    rollout ends exactly at `until`.
-    """
-    duration = positive_float("duration", duration)
-    dt = positive_float("dt", dt)
-    end = duration if until is None else positive_float("until", until)
-    if end < duration * (1.0 - 1e-12):
-        raise InvalidInputError(f"until must be ≥ duration ({duration} s), got {end} s")
-    if dt > duration:
-        raise InvalidInputError(f"dt must not exceed the duration ({duration} s), got {dt} s")
-    n_steps = int(np.ceil(end / dt - 1e-9))
-    if n_steps > 10_000_000:
-        raise InvalidInputError(f"until / dt asks for {n_steps} samples; at most 10 000 000")
-    times = np.arange(n_steps + 1) * dt
-    times[-1] = end
-    return times
-
-
-def rollout_clock(
-    tau: float, dt: float, duration: float | None, step: float | None, until: float | None
-) -> tuple[float, NDArray]:
-    """(τ, times (N,)) of a rollout of a DMP demonstrated over tau [s] sampled every dt [s].
-
-    duration, step and until are the caller's choices (None: tau, dt and the duration).
-    """
-    duration = tau if duration is None else positive_float("duration", duration)
-    return duration, rollout_times(duration, dt if step is None else step, until)

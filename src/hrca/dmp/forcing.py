@@ -20,10 +20,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import cho_factor, cho_solve
 
-from hrca.dmp.canonical import RadialBasis, phase, rollout_times
-from hrca.dmp.demonstration import demo_timing
+from hrca.dmp.canonical import RadialBasis, phase
 from hrca.dmp.integrators import linear_rollout
 from hrca.dmp.settings import DMPSettings
+from hrca.dmp.timing import demo_timing, rollout_times
 
 #: How far past τ, in Gaussian widths, the fit asks the movement to rest on the goal.
 REST_WIDTHS = 6.0

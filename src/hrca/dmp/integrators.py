@@ -2,11 +2,14 @@
 
 Position (any dimension): the transformation system ``τ ż = α_z(β_z(g − y) − z) + f``,
 ``τ ẏ = z`` is linear and time-invariant, so it is discretised *exactly* for a forcing term
-that is linear between output samples (first-order hold): no step-size error at all.
+that is linear between integration samples (first-order hold).
 
 Orientation (Ude et al. 2014): ``τ η̇ = α_z(β_z 2 log(g ∗ q̄) − η) + f``, ``τ q̇ = ½ η ∗ q`` is
 integrated with the second-order Runge–Kutta–Munthe-Kaas method on the unit quaternions,
-using the exponential map (q stays unit) and substeps of at most MAX_SUBSTEP · τ.
+using the exponential map, with substeps of at most MAX_SUBSTEP · τ; q is renormalised after
+each update against rounding.
+
+Also here: `rotation_errors`, the compiled residual of the quaternion fit.
 """
 
 from __future__ import annotations
@@ -39,7 +42,10 @@ def linear_step(alpha_z: float, beta_z: float, tau: float, h: float) -> tuple[ND
     m[2, 3] = 1.0
     e = expm(m * h)
     ramp = e[:2, 3] / h
-    return e[:2, :2].copy(), e[:2, 2] - ramp, ramp
+    maps = e[:2, :2].copy(), e[:2, 2] - ramp, ramp
+    for array in maps:
+        array.setflags(write=False)  # cached: shared by every caller
+    return maps
 
 
 def linear_rollout(
@@ -51,20 +57,18 @@ def linear_rollout(
     goals: NDArray,
     forcing: NDArray,
 ) -> tuple[NDArray, NDArray]:
-    """Roll out the linear transformation system, starting at rest, on times (N,) [s] spaced
-    evenly but for a shorter last step.
+    """Roll out the linear transformation system, starting at rest, at times (N,) [s].
 
     starts, goals (B, n); forcing (N, n) = f at the samples. Returns positions (B, N, n) and
-    velocities (B, N, n) [units/s].
+    velocities (B, N, n) [units/s]. Steps that differ by less than 1 ps share one map.
     """
-    steps = np.diff(times)
-    regular = linear_step(alpha_z, beta_z, tau, float(steps[0]))
-    last = linear_step(alpha_z, beta_z, tau, float(steps[-1]))
-    maps = np.stack([np.column_stack(step) for step in (regular, last)])
+    lengths, which = np.unique(np.round(np.diff(times), 12), return_inverse=True)
+    maps = np.stack([np.column_stack(linear_step(alpha_z, beta_z, tau, float(h))) for h in lengths])
     positions = np.empty((starts.shape[0], times.size, starts.shape[1]))
     velocities = np.empty_like(positions)
     integrate_linear(
         maps,
+        which.astype(np.int64),
         tau,
         np.ascontiguousarray(starts),
         np.ascontiguousarray(goals),
@@ -76,12 +80,12 @@ def linear_rollout(
 
 
 @njit(cache=True)
-def integrate_linear(maps, tau, starts, goals, forcing, positions, velocities):
+def integrate_linear(maps, which, tau, starts, goals, forcing, positions, velocities):
     """Roll out the linear transformation system for B movements of dimension n.
 
-    maps (2, 2, 4): ``[Φ | Γ0 | Γ1]`` of `linear_step` for the regular steps and for the last
-    one; tau [s]; starts, goals (B, n); forcing (N, n) = f at the samples. Writes positions
-    (B, N, n) and velocities (B, N, n) = z / τ.
+    maps (M, 2, 4): ``[Φ | Γ0 | Γ1]`` of `linear_step` for each distinct step length, and
+    which (N − 1,) the map of each step; tau [s]; starts, goals (B, n); forcing (N, n) = f
+    at the samples. Writes positions (B, N, n) and velocities (B, N, n) = z / τ.
     """
     n_batch, n_dims = starts.shape
     n_steps = forcing.shape[0] - 1
@@ -92,10 +96,8 @@ def integrate_linear(maps, tau, starts, goals, forcing, positions, velocities):
             z = 0.0
             positions[b, 0, d] = e + g
             velocities[b, 0, d] = 0.0
-            m = maps[0]
             for k in range(n_steps):
-                if k == n_steps - 1:
-                    m = maps[1]
+                m = maps[which[k]]
                 f0 = forcing[k, d]
                 f1 = forcing[k + 1, d]
                 e_next = m[0, 0] * e + m[0, 1] * z + m[0, 2] * f0 + m[0, 3] * f1
@@ -116,13 +118,23 @@ def _multiply(a0, a1, a2, a3, b0, b1, b2, b3):
 
 
 @njit(cache=True, inline="always")
-def _rotation_vector_to_goal(g, q0, q1, q2, q3):
-    """2 log(g ∗ q̄), sign-aware (shortest rotation), for the quaternion q = (q0, q1, q2, q3)."""
+def _rotation_vector_to_goal(g, q0, q1, q2, q3, shortest):
+    """2 log(g ∗ q̄) for the quaternion q = (q0, q1, q2, q3).
+
+    shortest: the sign-aware rotation (angle ≤ π); otherwise the signs of g and q decide,
+    as in Ude et al., and the angle reaches 2π, so that a movement demonstrated through more
+    than half a turn keeps its way round.
+    """
     r0, r1, r2, r3 = _multiply(g[0], g[1], g[2], g[3], q0, -q1, -q2, -q3)
-    if r0 < 0.0:
+    if shortest and r0 < 0.0:
         r0, r1, r2, r3 = -r0, -r1, -r2, -r3
     norm_v = math.sqrt(r1 * r1 + r2 * r2 + r3 * r3)
-    scale = 2.0 / r0 if norm_v < 1e-12 else 2.0 * math.atan2(norm_v, r0) / norm_v
+    if norm_v < 1e-12 and r0 > 0.0:
+        scale = 2.0 / r0
+    elif norm_v == 0.0:
+        scale = 0.0
+    else:
+        scale = 2.0 * math.atan2(norm_v, r0) / norm_v
     return r1 * scale, r2 * scale, r3 * scale
 
 
@@ -144,7 +156,7 @@ def _eta_rate(forcing, k, fraction, g, gains, q, eta):
     """η̇ = (α_z (β_z 2 log(g ∗ q̄) − η) + f) / τ for gains = (τ, α_z, β_z), q and η tuples,
     with f linear between samples k and k + 1 and taken `fraction` of the way."""
     tau, alpha_z, beta_z = gains
-    e0, e1, e2 = _rotation_vector_to_goal(g, q[0], q[1], q[2], q[3])
+    e0, e1, e2 = _rotation_vector_to_goal(g, q[0], q[1], q[2], q[3], False)
     f0 = forcing[k, 0] + fraction * (forcing[k + 1, 0] - forcing[k, 0])
     f1 = forcing[k, 1] + fraction * (forcing[k + 1, 1] - forcing[k, 1])
     f2 = forcing[k, 2] + fraction * (forcing[k + 1, 2] - forcing[k, 2])
@@ -207,6 +219,6 @@ def rotation_errors(targets, quaternions):
     for k in range(targets.shape[0]):
         q = quaternions[k]
         out[k, 0], out[k, 1], out[k, 2] = _rotation_vector_to_goal(
-            targets[k], q[0], q[1], q[2], q[3]
+            targets[k], q[0], q[1], q[2], q[3], True
         )
     return out

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -10,19 +9,15 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from hrca.dmp.canonical import rollout_clock
 from hrca.dmp.forcing import PathFit
 from hrca.dmp.position import PositionDMP
-from hrca.dmp.primitive import first_of_batch
+from hrca.dmp.primitive import first_of_batch, on_output_grid
 from hrca.dmp.quaternion import QuaternionDMP
 from hrca.dmp.settings import DMPSettings, settings_from_options
 from hrca.errors import InvalidInputError
-from hrca.geometry import Pose, quat_normalize
-from hrca.jsonfile import load_document, read_json, write_json
-from hrca.validation import broadcast_batches, finite_array, vector_batch
-
-FORMAT = "hrca.dmp.pose"
-VERSION = 1
+from hrca.geometry import Pose
+from hrca.jsonfile import JsonDocument
+from hrca.validation import finite_array
 
 PoseBatch = Pose | Sequence[Pose] | ArrayLike | None
 
@@ -52,7 +47,9 @@ def pose_arrays(name: str, poses: PoseBatch) -> NDArray | None:
         return None
     if isinstance(poses, Pose):
         return poses.as_array()[None, :]
-    if isinstance(poses, Sequence) and len(poses) > 0 and all(isinstance(p, Pose) for p in poses):
+    if isinstance(poses, Sequence) and any(isinstance(p, Pose) for p in poses):
+        if not all(isinstance(p, Pose) for p in poses):
+            raise InvalidInputError(f"{name} mixes Pose and other values; give Poses or an array")
         return np.stack([p.as_array() for p in poses])
     array = finite_array(name, poses)
     if array.ndim == 1:
@@ -65,7 +62,7 @@ def pose_arrays(name: str, poses: PoseBatch) -> NDArray | None:
     return array
 
 
-class PoseDMP:
+class PoseDMP(JsonDocument):
     """A 6-DoF movement primitive: where the tool goes and how it turns.
 
     Parameters
@@ -75,6 +72,8 @@ class PoseDMP:
     orientation : QuaternionDMP
         Orientation DMP; same duration τ and settings as the position DMP.
     """
+
+    FORMAT = "hrca.dmp.pose"
 
     def __init__(self, position: PositionDMP, orientation: QuaternionDMP) -> None:
         if position.n_dims != 3:
@@ -98,6 +97,11 @@ class PoseDMP:
     def tau(self) -> float:
         """The demonstration's duration [s]."""
         return self.position.tau
+
+    @property
+    def dt(self) -> float:
+        """The demonstration's median sample step [s], the default output step."""
+        return self.position.dt
 
     @property
     def start(self) -> Pose:
@@ -158,35 +162,45 @@ class PoseDMP:
         """B movements at once. starts, goals: a Pose, a sequence of B Poses, an array (7,) or
         (B, 7) [x, y, z, qw, qx, qy, qz], or None (the demonstration's); a single one is
         used for every movement. Returns arrays (B, N, ...)."""
-        starts, goals = broadcast_batches(
-            starts=vector_batch("starts", pose_arrays("starts", starts), 7, self.start.as_array()),
-            goals=vector_batch("goals", pose_arrays("goals", goals), 7, self.goal.as_array()),
+        start_array, goal_array = pose_arrays("starts", starts), pose_arrays("goals", goals)
+        position_starts, position_goals = self.position.endpoints(
+            None if start_array is None else start_array[:, :3],
+            None if goal_array is None else goal_array[:, :3],
         )
-        tau, times = rollout_clock(self.tau, self.position.dt, duration, dt, until)
-        features = self.position.forcing.features(times, tau)
+        rotation_starts, rotation_goals = self.orientation.endpoints(
+            None if start_array is None else start_array[:, 3:],
+            None if goal_array is None else goal_array[:, 3:],
+        )
+        clock = self.position.clock(duration, dt, until)
+        features = self.position.forcing.features(clock.fine, clock.tau)
         translation = self.position.integrate(
-            starts[:, :3], goals[:, :3], tau, times, features @ self.position.forcing.weights
+            position_starts,
+            position_goals,
+            clock.tau,
+            clock.fine,
+            features @ self.position.forcing.weights,
         )
         rotation = self.orientation.integrate(
-            quat_normalize(starts[:, 3:]),
-            quat_normalize(goals[:, 3:]),
-            tau,
-            times,
+            rotation_starts,
+            rotation_goals,
+            clock.tau,
+            clock.fine,
             features @ self.orientation.forcing.weights,
         )
-        return PoseTrajectory(
-            times,
+        batch = PoseTrajectory(
+            clock.fine,
             translation.positions,
             rotation.quaternions,
             translation.velocities,
             rotation.angular_velocities,
         )
+        return on_output_grid(batch, clock)
 
     def to_dict(self) -> dict[str, Any]:
         """The documented JSON form (docs/file-formats.md)."""
         return {
-            "format": FORMAT,
-            "version": VERSION,
+            "format": self.FORMAT,
+            "version": self.VERSION,
             "position": self.position.to_dict(),
             "orientation": self.orientation.to_dict(),
         }
@@ -198,12 +212,3 @@ class PoseDMP:
             PositionDMP.from_dict(document["position"]),
             QuaternionDMP.from_dict(document["orientation"]),
         )
-
-    def save(self, path: str | os.PathLike) -> None:
-        """Write the DMP as a JSON file (atomic)."""
-        write_json(path, self.to_dict())
-
-    @classmethod
-    def load(cls, path: str | os.PathLike) -> PoseDMP:
-        """Read a DMP written by `save`; raises FileFormatError naming what is wrong."""
-        return load_document(cls.from_dict, read_json(path, FORMAT, {VERSION}), path)

@@ -14,10 +14,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from hrca.dmp.demonstration import resample
 from hrca.dmp.forcing import ForcingTerm, PathFit
 from hrca.dmp.integrators import linear_rollout
 from hrca.dmp.primitive import Primitive
+from hrca.dmp.resampling import resample
 from hrca.dmp.settings import settings_from_options
 from hrca.errors import InvalidInputError
 from hrca.validation import finite_array
@@ -32,7 +32,7 @@ class PositionTrajectory:
     velocities: NDArray
 
 
-class PositionDMP(Primitive):
+class PositionDMP(Primitive[PositionTrajectory]):
     """A DMP in n dimensions learned from one demonstration (start, goal: (n,)); the
     parameters are those of `Primitive`."""
 

@@ -1,38 +1,35 @@
-"""What every single-kind DMP holds, and its JSON file: start, goal, forcing term, τ, dt."""
+"""What every single-kind DMP holds (start, goal, forcing term, τ, dt), its rollouts and file."""
 
 from __future__ import annotations
 
-import os
 from dataclasses import fields, replace
-from typing import Any, ClassVar, Self
+from typing import Any, Generic, Self, TypeVar
 
 from numpy.typing import ArrayLike, NDArray
 
-from hrca.dmp.canonical import rollout_clock
 from hrca.dmp.forcing import ForcingTerm
 from hrca.dmp.settings import DMPSettings
-from hrca.jsonfile import load_document, read_json, write_json
+from hrca.dmp.timing import RolloutClock, rollout_clock
+from hrca.jsonfile import JsonDocument
 from hrca.validation import broadcast_batches, finite_array, positive_float, vector_batch
 
+Trajectory = TypeVar("Trajectory")
 
-class Primitive:
+
+class Primitive(JsonDocument, Generic[Trajectory]):
     """A DMP of one kind learned from one demonstration.
 
     Parameters
     ----------
-    start, goal : ndarray
+    start, goal : ndarray, shape (k,)
         The demonstration's first and last sample.
     forcing : ForcingTerm
         The learned forcing term, weights (n_basis, n).
     tau : float
         The demonstration's duration [s].
     dt : float
-        The demonstration's mean sample step [s], the default output step.
+        The demonstration's median sample step [s], the default output step.
     """
-
-    #: The ``format`` header of the JSON file (docs/file-formats.md) and its version.
-    FORMAT: ClassVar[str]
-    VERSION: ClassVar[int] = 1
 
     def __init__(self, start: NDArray, goal: NDArray, forcing: ForcingTerm, tau: float, dt: float):
         self.start = start
@@ -47,14 +44,29 @@ class Primitive:
         return self.forcing.settings
 
     @classmethod
-    def normalise(cls, endpoints: NDArray) -> NDArray:
-        """Starts or goals (..., k) as the DMP integrates them (here: unchanged)."""
+    def normalize(cls, endpoints: NDArray) -> NDArray:
+        """Starts or goals (..., k) read from outside, as the DMP integrates them."""
         return endpoints
 
     @classmethod
     def forcing_width(cls, endpoint_size: int) -> int:
-        """Columns n of the forcing term for start and goal of `endpoint_size`."""
+        """Columns n of the forcing term for starts and goals of `endpoint_size`."""
         return endpoint_size
+
+    def endpoints(
+        self, starts: ArrayLike | None, goals: ArrayLike | None
+    ) -> tuple[NDArray, NDArray]:
+        """Starts and goals (B, k) for a batch of rollouts (None: the demonstration's)."""
+        size = self.start.size
+        starts, goals = broadcast_batches(
+            starts=self.normalize(vector_batch("starts", starts, size, self.start)),
+            goals=self.normalize(vector_batch("goals", goals, size, self.goal)),
+        )
+        return starts, goals
+
+    def clock(self, duration: float | None, dt: float | None, until: float | None) -> RolloutClock:
+        """The time base of a rollout (see `rollout`)."""
+        return rollout_clock(self.tau, self.dt, duration, dt, until)
 
     def rollout(
         self,
@@ -63,7 +75,7 @@ class Primitive:
         duration: float | None = None,
         dt: float | None = None,
         until: float | None = None,
-    ) -> Any:
+    ) -> Trajectory:
         """Generate the movement from start to goal, shaped like `self.start` (None: the
         demonstration's).
 
@@ -81,20 +93,17 @@ class Primitive:
         duration: float | None = None,
         dt: float | None = None,
         until: float | None = None,
-    ) -> Any:
+    ) -> Trajectory:
         """Like `rollout` for B movements at once: starts, goals (B, k), (k,) or None; a
         single one serves every movement. Returns a trajectory of arrays (B, N, ...)."""
-        size = self.start.size
-        starts, goals = broadcast_batches(
-            starts=self.normalise(vector_batch("starts", starts, size, self.start)),
-            goals=self.normalise(vector_batch("goals", goals, size, self.goal)),
-        )
-        tau, times = rollout_clock(self.tau, self.dt, duration, dt, until)
-        return self.integrate(starts, goals, tau, times, self.forcing(times, tau))
+        starts, goals = self.endpoints(starts, goals)
+        clock = self.clock(duration, dt, until)
+        forcing = self.forcing(clock.fine, clock.tau)
+        return on_output_grid(self.integrate(starts, goals, clock.tau, clock.fine, forcing), clock)
 
     def integrate(
         self, starts: NDArray, goals: NDArray, tau: float, times: NDArray, forcing: NDArray
-    ) -> Any:
+    ) -> Trajectory:
         """Rollouts from starts (B, k) to goals (B, k) over tau [s] at times (N,) [s], with
         the forcing term f (N, n) at those times."""
         raise NotImplementedError
@@ -116,22 +125,13 @@ class Primitive:
     def from_dict(cls, document: dict[str, Any]) -> Self:
         """Inverse of `to_dict`; raises InvalidInputError or KeyError on bad content."""
         settings = DMPSettings.from_dict(document["settings"])
-        start = cls.normalise(finite_array("start", document["start"], (None,)))
-        goal = cls.normalise(finite_array("goal", document["goal"], (start.size,)))
+        start = cls.normalize(finite_array("start", document["start"], (None,)))
+        goal = cls.normalize(finite_array("goal", document["goal"], (start.size,)))
         shape = (settings.n_basis, cls.forcing_width(start.size))
         weights = finite_array("weights", document["weights"], shape)
         tau = positive_float("tau", document["tau"])
         dt = positive_float("dt", document["dt"])
         return cls(start, goal, ForcingTerm(weights, settings), tau, dt)
-
-    def save(self, path: str | os.PathLike) -> None:
-        """Write the DMP as a JSON file (atomic)."""
-        write_json(path, self.to_dict())
-
-    @classmethod
-    def load(cls, path: str | os.PathLike) -> Self:
-        """Read a DMP written by `save`; raises FileFormatError naming what is wrong."""
-        return load_document(cls.from_dict, read_json(path, cls.FORMAT, {cls.VERSION}), path)
 
 
 def first_of_batch(batch: Any) -> Any:
@@ -140,4 +140,19 @@ def first_of_batch(batch: Any) -> Any:
     return replace(
         batch,
         **{f.name: getattr(batch, f.name)[0] for f in fields(batch) if f.name != "times"},
+    )
+
+
+def on_output_grid(batch: Any, clock: RolloutClock) -> Any:
+    """A batched trajectory dataclass integrated on `clock.fine`, sampled at `clock.times`."""
+    if clock.stride == 1:
+        return batch
+    return replace(
+        batch,
+        times=clock.times,
+        **{
+            f.name: getattr(batch, f.name)[:, :: clock.stride]
+            for f in fields(batch)
+            if f.name != "times"
+        },
     )

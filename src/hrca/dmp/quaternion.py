@@ -14,22 +14,21 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from hrca.dmp.demonstration import resample_quaternions
 from hrca.dmp.forcing import ForcingTerm, PathFit
 from hrca.dmp.integrators import MAX_SUBSTEP, integrate_quaternion, rotation_errors
 from hrca.dmp.primitive import Primitive
+from hrca.dmp.resampling import resample_quaternions
 from hrca.dmp.settings import settings_from_options
 from hrca.errors import InvalidInputError
-from hrca.geometry import (
-    quat_continuous,
-    quat_normalize,
-)
+from hrca.geometry import quat_conjugate, quat_continuous, quat_multiply, quat_normalize
 from hrca.validation import finite_array
 
-#: Gauss-Newton iterations of the fit at most; they also end once the largest path error is
-#: below CONVERGED_RAD [rad] or shrinks by less than half in one iteration.
-MAX_ITERATIONS = 20
+#: Gauss-Newton iterations of the fit at most. They end once the largest path error is below
+#: CONVERGED_RAD [rad], or shrinks by less than a factor STALLED in one iteration; the fit
+#: keeps the best weights it evaluated.
+MAX_ITERATIONS = 50
 CONVERGED_RAD = 5e-5
+STALLED = 0.9
 
 
 @dataclass(frozen=True, eq=False)
@@ -42,7 +41,12 @@ class OrientationTrajectory:
     angular_velocities: NDArray
 
 
-class QuaternionDMP(Primitive):
+def same_sign_as(quaternions: NDArray, reference: NDArray) -> NDArray:
+    """Quaternions (B, 4) with the sign that makes each closest to `reference` (4,)."""
+    return np.where((quaternions @ reference)[:, None] < 0.0, -quaternions, quaternions)
+
+
+class QuaternionDMP(Primitive[OrientationTrajectory]):
     """An orientation DMP learned from one demonstration (start, goal: unit quaternions
     (4,) (w, x, y, z); forcing weights (n_basis, 3)); the parameters are those of
     `Primitive`."""
@@ -50,9 +54,17 @@ class QuaternionDMP(Primitive):
     FORMAT = "hrca.dmp.quaternion"
 
     @classmethod
-    def normalise(cls, endpoints: NDArray) -> NDArray:
+    def normalize(cls, endpoints: NDArray) -> NDArray:
         """Unit quaternions (..., 4); a zero or misshapen one is an InvalidInputError."""
         return quat_normalize(endpoints)
+
+    def endpoints(
+        self, starts: ArrayLike | None, goals: ArrayLike | None
+    ) -> tuple[NDArray, NDArray]:
+        """Unit quaternions (B, 4), each start signed like the demonstrated start and each
+        goal like the demonstrated goal (the attractor 2 log(g ∗ q̄) depends on the signs)."""
+        starts, goals = super().endpoints(starts, goals)
+        return same_sign_as(starts, self.start), same_sign_as(goals, self.goal)
 
     @classmethod
     def forcing_width(cls, endpoint_size: int) -> int:
@@ -82,22 +94,35 @@ class QuaternionDMP(Primitive):
             )
         q = quat_continuous(quat_normalize(values))
         start, goal = q[0].copy(), q[-1].copy()
+        to_goal = quat_multiply(goal, quat_conjugate(q))
+        remaining = 2.0 * np.arctan2(np.linalg.norm(to_goal[:, 1:], axis=1), to_goal[:, 0])
+        if remaining.max() > np.pi + 1e-9:
+            worst = int(np.argmax(remaining))
+            raise InvalidInputError(
+                f"the demonstration is {np.degrees(remaining[worst]):.1f}° from its goal at "
+                f"t = {demo.times[worst]:.3f} s; the quaternion DMP is unstable more than half "
+                "a turn from its goal: record the turn in parts of at most 180°"
+            )
         path = resample_quaternions(demo.times, q, fit.times)
         weights = np.zeros((fit.settings.n_basis, 3))
         dmp = cls(start, goal, ForcingTerm(weights, fit.settings), demo.tau, demo.dt)
         # Gauss-Newton on the path: a small change δf of the forcing term turns the rollout
         # by δθ (base frame) that follows the linear transformation system, so PathFit maps
         # the rotation still left from the rollout to the demonstration onto a weight step.
-        largest = np.inf
+        best, best_error = weights.copy(), np.inf
         for _ in range(MAX_ITERATIONS):
             rollout = dmp.integrate(
                 start[None], goal[None], demo.tau, fit.times, fit.features @ weights
             )
             residual = rotation_errors(path, rollout.quaternions[0])
-            weights += fit.weights(residual)
-            previous, largest = largest, np.abs(residual).max()
-            if largest < CONVERGED_RAD or largest > 0.5 * previous:
+            error = np.abs(residual).max()
+            if error >= STALLED * best_error:
                 break
+            best, best_error = weights.copy(), error
+            if error < CONVERGED_RAD:
+                break
+            weights += fit.weights(residual)
+        dmp.forcing.weights[:] = best
         return dmp
 
     def integrate(
