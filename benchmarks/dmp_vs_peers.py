@@ -27,8 +27,7 @@ from rich.markup import escape
 from rich.table import Table
 
 from hrca.dmp import PoseDMP
-from hrca.dmp.resampling import resample as hrca_resample
-from hrca.dmp.resampling import resample_quaternions
+from hrca.dmp.resampling import resample, resample_quaternions
 from hrca.geometry import Pose, quat_angle, quat_exp, quat_multiply
 
 DT = 0.002  # demonstration / output step [s]
@@ -42,19 +41,9 @@ NEW_GOAL_ROTVEC = np.deg2rad(15.0) * np.array([0.0, 0.6, 0.8])  # 15 deg, world 
 Array = np.ndarray
 
 
-def quat_from_rotvec(r: Array) -> Array:
-    """Unit quaternions (..., 4) w, x, y, z from rotation vectors (..., 3) [rad]."""
-    return quat_exp(0.5 * np.asarray(r, dtype=float))
-
-
 def orientation_error_deg(q1: Array, q2: Array) -> Array:
     """Sign-aware angle between unit quaternions (..., 4), in degrees."""
     return np.rad2deg(quat_angle(q1, q2))
-
-
-def resample(times: Array, pos: Array, quat: Array, t_new: Array) -> tuple[Array, Array]:
-    """Linear (positions) and slerp (quaternions) resampling onto ``t_new``."""
-    return hrca_resample(times, pos, t_new), resample_quaternions(times, quat, t_new)
 
 
 # ------------------------------------------------------------------------ demonstration
@@ -95,14 +84,14 @@ def make_demo(seed: int = SEED, n_samples: int = N_SAMPLES, dt: float = DT):
     axis = rng.normal(size=3)
     axis /= np.linalg.norm(axis)
     rotvec = np.deg2rad(45.0) * axis * s + wiggle(np.deg2rad(8.0))
-    q0 = quat_from_rotvec(np.array([2.8, 0.4, -0.3]))  # a tool-down-ish start
-    quaternions = quat_multiply(quat_from_rotvec(rotvec), q0)
+    q0 = quat_exp(0.5 * np.array([2.8, 0.4, -0.3]))  # a tool-down-ish start
+    quaternions = quat_multiply(quat_exp(0.5 * rotvec), q0)
     return times, positions, quaternions
 
 
 def moved_goal(position: Array, quaternion: Array) -> Array:
     """The demo goal shifted by NEW_GOAL_SHIFT and rotated by NEW_GOAL_ROTVEC, as (7,)."""
-    q = quat_multiply(quat_from_rotvec(NEW_GOAL_ROTVEC), quaternion)
+    q = quat_multiply(quat_exp(0.5 * NEW_GOAL_ROTVEC), quaternion)
     return np.concatenate([position + NEW_GOAL_SHIFT, q])
 
 
@@ -112,7 +101,7 @@ def random_goals(position: Array, quaternion: Array, n: int, seed: int = SEED) -
     axes = rng.normal(size=(n, 3))
     axes /= np.linalg.norm(axes, axis=1, keepdims=True)
     rot = axes * np.deg2rad(rng.uniform(0.0, 20.0, (n, 1)))
-    quats = quat_multiply(quat_from_rotvec(rot), np.broadcast_to(quaternion, (n, 4)))
+    quats = quat_multiply(quat_exp(0.5 * rot), np.broadcast_to(quaternion, (n, 4)))
     return np.hstack([position + rng.uniform(-0.05, 0.05, (n, 3)), quats])
 
 
@@ -248,7 +237,8 @@ def benchmark(lib: Any, demo: tuple[Array, Array, Array], n_goals: int, repeats:
     )
     res["batch_repeats"] = batch_repeats
 
-    pos_r, quat_r = resample(rep.times, rep.positions, rep.quaternions, times)
+    pos_r = resample(rep.times, rep.positions, times)
+    quat_r = resample_quaternions(rep.times, rep.quaternions, times)
     res["rep_pos_mm"] = 1e3 * float(np.sqrt(np.mean(np.sum((pos_r - positions) ** 2, axis=1))))
     res["rep_rot_deg"] = float(np.sqrt(np.mean(orientation_error_deg(quat_r, quaternions) ** 2)))
 

@@ -42,3 +42,11 @@ def test_lasa_unknown_shape_fails_cleanly():
     result = runner.invoke(app, ["lasa", "--shape", "Circle"])
     assert result.exit_code == 1
     assert "no shape 'Circle'" in result.output
+
+
+def test_demo_into_a_file_instead_of_a_folder_fails_cleanly(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    result = runner.invoke(app, ["demo", "--out", str(blocker)])
+    assert result.exit_code == 1
+    assert "error:" in result.output

@@ -48,3 +48,10 @@ def test_vector_batches_broadcast():
     assert b.shape == (4, 2)
     with pytest.raises(InvalidInputError, match="batch sizes differ"):
         broadcast_batches(a=np.zeros((2, 3)), b=np.ones((4, 2)))
+
+
+def test_positive_float_refuses_other_types():
+    for bad in ("abc", [2.0], True, None):
+        with pytest.raises(InvalidInputError, match="must be a finite number > 0"):
+            positive_float("duration", bad)
+    assert positive_float("duration", np.float32(2.5)) == 2.5

@@ -48,8 +48,12 @@ def demo(
     """Learn a 6-DoF DMP from one demonstration and send it to new goals (writes a plot)."""
     from hrca.experiments.dmp_demo import run_dmp_demo
 
-    with console.status("fitting the DMP and rolling it out"):
-        report = run_dmp_demo(np.random.default_rng(seed), out, goals)
+    try:
+        with console.status("fitting the DMP and rolling it out"):
+            report = run_dmp_demo(np.random.default_rng(seed), out, goals)
+    except (HrcaError, OSError) as error:
+        console.print(f"[red]error:[/red] {error}")
+        raise typer.Exit(1) from error
     console.print(
         f"Reproduction of the demonstration: {report.reproduction_mm:.5f} mm, "
         f"{report.reproduction_deg:.6f}° RMSE"

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numbers
 from collections.abc import Sequence
 
 import numpy as np
@@ -49,7 +50,9 @@ def finite_array(name: str, value: ArrayLike, shape: Sequence[int | None] | None
 
 
 def positive_float(name: str, value: float) -> float:
-    """Return `value` as a float, checking that it is finite and > 0."""
+    """Return `value` as a float, checking that it is a finite real number > 0."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise InvalidInputError(f"{name} must be a finite number > 0, got {value!r}")
     number = float(value)
     if not np.isfinite(number) or number <= 0.0:
         raise InvalidInputError(f"{name} must be a finite number > 0, got {value!r}")
@@ -76,6 +79,8 @@ def vector_batch(name: str, values: ArrayLike | None, width: int, default: NDArr
     if values is None:
         return default[None, :].copy()
     array = finite_array(name, values)
+    if array.ndim == 0 and width == 1:
+        array = array.reshape(1)
     if array.ndim == 1:
         array = array[None, :]
     if array.ndim != 2 or array.shape[1] != width or array.shape[0] == 0:

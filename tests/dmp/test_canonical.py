@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from hrca.dmp.canonical import PAD, RadialBasis, phase
+from hrca.errors import InvalidInputError
 
 
 def test_phase_solves_the_canonical_system():
@@ -31,3 +32,13 @@ def test_basis_dies_out_after_the_movement():
     basis = RadialBasis(n_basis=20, alpha_s=4.0, width=1.0)
     later = basis.features(phase(np.array([2.0, 3.0, 100.0]), 1.0, 4.0))
     assert np.all(later == 0.0)
+
+
+def test_settings_take_numpy_numbers_and_refuse_booleans():
+    from hrca.dmp import DMPSettings
+
+    settings = DMPSettings(n_basis=np.int64(30), regularization=np.float32(1e-7))
+    assert settings.n_basis == 30
+    assert isinstance(settings.n_basis, int)
+    with pytest.raises(InvalidInputError, match="alpha_z must be a finite number"):
+        DMPSettings(alpha_z=True)

@@ -93,3 +93,15 @@ def test_bad_start_or_goal_shape_is_reported():
         dmp.rollout(goal=[0.0, 1.0])
     with pytest.raises(InvalidInputError, match="starts holds NaN"):
         dmp.rollout(start=[0.0, np.nan, 1.0])
+
+
+def test_one_dimensional_goal_may_be_a_scalar():
+    times, positions = wave(1)
+    dmp = PositionDMP.fit(times, positions)
+    assert np.array_equal(dmp.rollout(goal=0.7).positions, dmp.rollout(goal=[0.7]).positions)
+
+
+def test_zero_dimensional_positions_are_refused():
+    times, _ = wave(1)
+    with pytest.raises(InvalidInputError, match=r"positions must have shape \(1200, n\)"):
+        PositionDMP.fit(times, np.zeros((times.size, 0)))

@@ -15,7 +15,7 @@ def test_the_dataset_has_30_shapes_of_1000_samples():
 
 
 @pytest.mark.parametrize("shape", ["Angle", "GShape", "Sine", "Snake", "heee"])
-def test_reproduces_human_demonstrations_within_a_tenth_of_a_millimetre(shape):
+def test_reproduces_human_demonstrations_to_hundredths_of_a_millimetre(shape):
     result = lasa_reproduction(shape)
     # The shapes span 40–100 mm; the documented mean RMSE over all 30 is 0.01 mm.
     assert result.rmse_mm <= 0.05

@@ -66,7 +66,7 @@ class PositionDMP(Primitive[PositionTrajectory]):
         values = finite_array("positions", positions)
         if values.ndim == 1:
             values = values[:, None]
-        if values.ndim != 2 or values.shape[0] != demo.times.size:
+        if values.ndim != 2 or values.shape[0] != demo.times.size or values.shape[1] == 0:
             raise InvalidInputError(
                 f"positions must have shape ({demo.times.size}, n) to match times, "
                 f"got {np.shape(positions)}"

@@ -27,7 +27,7 @@ from hrca.validation import finite_array
 #: CONVERGED_RAD [rad], or shrinks by less than a factor STALLED in one iteration; the fit
 #: keeps the best weights it evaluated.
 MAX_ITERATIONS = 50
-CONVERGED_RAD = 5e-5
+CONVERGED_RAD = 1e-5
 STALLED = 0.9
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numbers
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -15,7 +16,8 @@ class DMPSettings:
     Attributes
     ----------
     n_basis : int
-        Radial basis functions per dimension of the forcing term (≥ 6).
+        Radial basis functions per dimension of the forcing term (≥ 6), counting the four
+        whose centres lie beyond the ends of the movement (two on each side).
     alpha_z, beta_z : float
         Spring-damper gains of the transformation system
         ``τ ż = α_z (β_z (g − y) − z) + f``; ``beta_z = alpha_z / 4`` is critically damped.
@@ -23,11 +25,12 @@ class DMPSettings:
         Decay of the canonical system ``τ ṡ = −α_s s``; the phase is ``exp(−α_s)`` at ``t = τ``.
     width : float
         Standard deviation of each basis function in units of the spacing of the centres
-        (centres are evenly spaced in time over the demonstration).
+        (centres are evenly spaced in time, from two spacings before the movement to two
+        after it).
     regularization : float
-        Ridge penalty of the weight fit, relative to the mean diagonal of ΦᵀΦ. It keeps the
-        weights of the last basis functions (where the phase is small) bounded, so the goal is
-        held after the movement ends.
+        Ridge penalty of the weight fit, relative to the mean diagonal of RᵀR (R: the response
+        of the transformation system to each basis function, see `hrca.dmp.forcing`). It
+        keeps the weights of basis functions that barely move the path bounded.
     """
 
     n_basis: int = 50
@@ -38,16 +41,23 @@ class DMPSettings:
     regularization: float = 1e-7
 
     def __post_init__(self) -> None:
-        if isinstance(self.n_basis, bool) or not isinstance(self.n_basis, int) or self.n_basis < 6:
-            raise InvalidInputError(f"n_basis must be an integer ≥ 6, got {self.n_basis!r}")
+        def is_real(value: Any) -> bool:
+            return isinstance(value, numbers.Real) and not isinstance(value, bool)
+
+        n_basis = self.n_basis
+        if not isinstance(n_basis, numbers.Integral) or isinstance(n_basis, bool) or n_basis < 6:
+            raise InvalidInputError(f"n_basis must be an integer ≥ 6, got {n_basis!r}")
+        object.__setattr__(self, "n_basis", int(n_basis))
         for name in ("alpha_z", "beta_z", "alpha_s", "width"):
             value = getattr(self, name)
-            if not isinstance(value, int | float) or not value > 0 or value == float("inf"):
+            if not is_real(value) or not 0 < value < float("inf"):
                 raise InvalidInputError(f"{name} must be a finite number > 0, got {value!r}")
-        if not isinstance(self.regularization, int | float) or not 0 <= self.regularization < 1:
+            object.__setattr__(self, name, float(value))
+        if not is_real(self.regularization) or not 0 <= self.regularization < 1:
             raise InvalidInputError(
                 f"regularization must be a number in [0, 1), got {self.regularization!r}"
             )
+        object.__setattr__(self, "regularization", float(self.regularization))
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-JSON form."""
