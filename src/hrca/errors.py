@@ -11,3 +11,12 @@ class InvalidInputError(HrcaError, ValueError):
 
 class FileFormatError(HrcaError, ValueError):
     """A file that hrca reads is not in the documented format (or not the supported version)."""
+
+
+class DeviceError(HrcaError):
+    """A robot, sensor, camera or pedal failed, timed out or reported a fault."""
+
+
+class UnreachablePoseError(HrcaError):
+    """A commanded tool pose is outside the workspace, beyond a joint limit or too far from
+    where the robot is for one control cycle; the robot holds instead of moving."""

@@ -137,14 +137,22 @@ def quat_continuous(q: ArrayLike) -> NDArray:
     return q * sign[:, None]
 
 
+def cross(a: NDArray, b: NDArray) -> NDArray:
+    """Cross products (..., 3) of vectors (..., 3), broadcast (faster than np.cross on small
+    arrays)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0), axis=-1)
+
+
 def quat_rotate(q: ArrayLike, v: ArrayLike) -> NDArray:
     """Vectors v (..., 3) rotated by unit quaternions q (..., 4)."""
     q = np.asarray(q, dtype=np.float64)
     v = np.asarray(v, dtype=np.float64)
     w = q[..., :1]
     u = q[..., 1:]
-    t = 2.0 * np.cross(u, v)
-    return v + w * t + np.cross(u, t)
+    t = 2.0 * cross(u, v)
+    return v + w * t + cross(u, t)
 
 
 def quat_to_matrix(q: ArrayLike) -> NDArray:
@@ -203,6 +211,15 @@ class Pose:
         object.__setattr__(self, "quaternion", _readonly(quaternion))
 
     @classmethod
+    def trusted(cls, position: NDArray, quaternion: NDArray) -> Pose:
+        """A Pose from a finite position (3,) and a unit quaternion (4,) already checked by
+        the caller (no validation: for hot loops inside hrca)."""
+        pose = object.__new__(cls)
+        object.__setattr__(pose, "position", _readonly(np.array(position, dtype=np.float64)))
+        object.__setattr__(pose, "quaternion", _readonly(np.array(quaternion, dtype=np.float64)))
+        return pose
+
+    @classmethod
     def identity(cls) -> Pose:
         """The identity transform."""
         return cls()
@@ -239,9 +256,10 @@ class Pose:
 
     def compose(self, other: Pose) -> Pose:
         """``T_a_c = T_a_b · T_b_c`` for self = T_a_b and other = T_b_c (also ``self @ other``)."""
-        return Pose(
+        quaternion = quat_multiply(self.quaternion, other.quaternion)
+        return Pose.trusted(
             self.position + quat_rotate(self.quaternion, other.position),
-            quat_multiply(self.quaternion, other.quaternion),
+            quaternion / np.linalg.norm(quaternion),
         )
 
     __matmul__ = compose
@@ -249,7 +267,7 @@ class Pose:
     def inverse(self) -> Pose:
         """``T_b_a`` for self = T_a_b."""
         conjugate = quat_conjugate(self.quaternion)
-        return Pose(-quat_rotate(conjugate, self.position), conjugate)
+        return Pose.trusted(-quat_rotate(conjugate, self.position), conjugate)
 
     def transform(self, points: ArrayLike) -> NDArray:
         """Points (..., 3) given in B, expressed in A [m]."""

@@ -1,0 +1,1 @@
+"""Controllers: motion generation, admittance teaching, stiffness control, safety."""

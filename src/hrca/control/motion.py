@@ -1,0 +1,25 @@
+"""Straight-line tool motions: poses every control period from one pose to another."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hrca.dmp.synthetic import smoothstep
+from hrca.geometry import Pose, quat_slerp
+from hrca.validation import positive_float
+
+
+def straight_line(start: Pose, goal: Pose, speed: float, period: float) -> list[Pose]:
+    """Poses every `period` [s] along the straight line from start to goal (slerp for the
+    orientation), with a smooth 7th-order speed profile and a peak tool speed of about
+    `speed` [m/s]; at least one step. The last pose is the goal."""
+    speed = positive_float("speed", speed)
+    period = positive_float("period", period)
+    distance, angle = start.distance(goal)
+    # Peak of the smoothstep profile is 35/16 × the mean speed; turn at ≤ 1 rad/s too.
+    duration = max(distance / speed, angle / 1.0) * 35.0 / 16.0
+    n = max(1, int(np.ceil(duration / period)))
+    s = smoothstep(np.arange(1, n + 1) / n)
+    positions = start.position + s[:, None] * (goal.position - start.position)
+    quaternions = quat_slerp(start.quaternion, goal.quaternion, s)
+    return [Pose(p, q) for p, q in zip(positions, quaternions, strict=True)]

@@ -1,0 +1,1 @@
+"""The device interfaces that the simulated cell and the real drivers both implement."""

@@ -1,0 +1,154 @@
+"""The MuJoCo twin of the cell: physics, its clock, and the devices on it.
+
+`SimCell` owns the model and the simulation state and advances them; the devices
+(`SimRobot`, `SimForceTorqueSensor`, `SimRGBDCamera`, `SimStepSignal`) implement the
+interfaces of `hrca.hardware.interfaces` on top of it. Control code that commands the robot
+drives simulated time: every `Robot.command` runs the physics for one control period.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from hrca.geometry import Pose, cross, quat_rotate
+from hrca.hardware.interfaces import Clock
+from hrca.sim.arm import JOINT_NAMES, READY, ToolGeometry
+from hrca.sim.ik import InverseKinematics
+from hrca.sim.model import cell_xml
+from hrca.sim.scene import Scene, sample_scene
+from hrca.validation import finite_array
+
+#: A tool pose in front of the robot, pointing down, from which READY is refined.
+HOME = Pose([0.45, 0.0, 0.30], [0.0, 1.0, 0.0, 0.0])
+
+
+class SimCell:
+    """Physics of the cell for one `Scene`.
+
+    Parameters
+    ----------
+    scene : Scene
+        Bar placement and appearance (see `sample_scene`).
+    tool : ToolGeometry, optional
+        The tool on the flange.
+    """
+
+    def __init__(self, scene: Scene, tool: ToolGeometry | None = None) -> None:
+        self.scene = scene
+        self.tool = tool or ToolGeometry()
+        self.model = mujoco.MjModel.from_xml_string(cell_xml(scene, self.tool))
+        self.data = mujoco.MjData(self.model)
+        self.ik = InverseKinematics(
+            self.model, "tcp", JOINT_NAMES, self.model.jnt_range[: len(JOINT_NAMES)].copy()
+        )
+        self.tcp_site = self.model.site("tcp").id
+        self.gripper_body = self.model.body("gripper").id
+        self._listeners: list[Callable[[], None]] = []
+        self._push = np.zeros(6)
+        self._pushing = False
+        self.reset()
+
+    @classmethod
+    def from_seed(cls, seed: int, **scene_options) -> SimCell:
+        """A cell with the scene `sample_scene(seed, ...)`."""
+        return cls(sample_scene(seed, **scene_options))
+
+    @property
+    def timestep(self) -> float:
+        """Physics step [s]."""
+        return float(self.model.opt.timestep)
+
+    @property
+    def time(self) -> float:
+        """Simulated time [s]."""
+        return float(self.data.time)
+
+    def reset(self, joints: NDArray | None = None) -> None:
+        """Back to t = 0 with the arm at rest at `joints` (default: home, tool down)."""
+        mujoco.mj_resetData(self.model, self.data)
+        if joints is None:
+            joints = self.ik.solve(HOME, READY)
+        self.data.qpos[: len(JOINT_NAMES)] = joints
+        self.data.ctrl[: len(JOINT_NAMES)] = joints
+        mujoco.mj_forward(self.model, self.data)
+        self.push(np.zeros(3))
+
+    def on_step(self, listener: Callable[[], None]) -> None:
+        """Call `listener()` after every physics step (sensors sample there)."""
+        self._listeners.append(listener)
+
+    def step(self, n: int = 1) -> None:
+        """Advance the physics by n steps."""
+        for _ in range(n):
+            self._apply_push()
+            mujoco.mj_step(self.model, self.data)
+            for listener in self._listeners:
+                listener()
+
+    def advance(self, duration: float) -> None:
+        """Advance the physics by `duration` [s] (rounded to whole steps)."""
+        self.step(max(0, round(duration / self.timestep)))
+
+    def advance_to(self, time: float) -> None:
+        """Advance the physics until the simulated time reaches `time` [s]."""
+        self.step(max(0, int(np.ceil((time - self.time) / self.timestep - 1e-6))))
+
+    def tool_pose(self) -> Pose:
+        """T_base_tool: the TCP (centre of the bolt's tip), z along the bolt out of the tool."""
+        quaternion = np.empty(4)
+        mujoco.mju_mat2Quat(quaternion, self.data.site_xmat[self.tcp_site])
+        return Pose.trusted(self.data.site_xpos[self.tcp_site], quaternion)
+
+    def push(self, force: NDArray, torque: NDArray | None = None) -> None:
+        """Apply a force (3,) [N] at the TCP and a torque (3,) [N·m], both in the base frame,
+        until changed (a person's hand on the tool). push(zeros) lets go."""
+        self._push[:3] = finite_array("force", force, (3,))
+        self._push[3:] = 0.0 if torque is None else finite_array("torque", torque, (3,))
+        self._pushing = bool(np.any(self._push))
+        if not self._pushing:
+            self.data.xfrc_applied[self.gripper_body] = 0.0
+
+    def _apply_push(self) -> None:
+        if not self._pushing:
+            return
+        force, torque = self._push[:3], self._push[3:]
+        arm = self.data.site_xpos[self.tcp_site] - self.data.xipos[self.gripper_body]
+        self.data.xfrc_applied[self.gripper_body, :3] = force
+        self.data.xfrc_applied[self.gripper_body, 3:] = torque + cross(arm, force)
+
+    def hole_tool_pose(self, hole: int, height: float = 0.0) -> Pose:
+        """Ground truth: the tool pose with the bolt tip `height` [m] above the opening of
+        `hole`, bolt along the hole axis (for tests and evaluation only)."""
+        T_base_hole = self.scene.hole_poses()[hole]
+        flip = Pose([0.0, 0.0, height], [0.0, 1.0, 0.0, 0.0])  # tool z = −hole z
+        return T_base_hole @ flip
+
+    def T_base_sensor(self) -> Pose:
+        """Pose of the F/T sensor's measuring face (the `ft` site) in the base frame."""
+        site = self.model.site("ft").id
+        quaternion = np.empty(4)
+        mujoco.mju_mat2Quat(quaternion, self.data.site_xmat[site])
+        return Pose(self.data.site_xpos[site].copy(), quaternion)
+
+    def sensor_to_base(self, vector: NDArray) -> NDArray:
+        """A vector (3,) in the sensor frame, in the base frame."""
+        return quat_rotate(self.T_base_sensor().quaternion, vector)
+
+
+class SimClock(Clock):
+    """Simulated time: `sleep` advances the physics."""
+
+    def __init__(self, cell: SimCell) -> None:
+        self.cell = cell
+
+    def now(self) -> float:
+        """Simulated time [s]."""
+        return self.cell.time
+
+    def sleep(self, duration: float) -> None:
+        """Run the physics for `duration` [s]."""
+        self.cell.advance(duration)

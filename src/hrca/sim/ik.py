@@ -1,0 +1,104 @@
+"""Inverse kinematics of the arm: damped least squares on `mj_jacSite` with a
+quaternion-log orientation error (a cross-product error converges to wrong poses)."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from hrca.errors import UnreachablePoseError
+from hrca.geometry import Pose
+
+
+class InverseKinematics:
+    """Joint positions that put a site at a pose, within joint limits.
+
+    Parameters
+    ----------
+    model : mujoco.MjModel
+        The model; IK runs on its own MjData, never touching the simulation's.
+    site : str
+        The site to place (the TCP).
+    joints : sequence of str
+        The arm's joints, whose qpos are solved for (the first six of qpos here).
+    limits : ndarray (6, 2)
+        Joint limits [rad].
+    damping : float
+        Damping λ of the least-squares step [m or rad].
+    tolerance : float
+        Convergence on position [m] and rotation [rad].
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        site: str,
+        joints: tuple[str, ...],
+        limits: NDArray,
+        damping: float = 1e-3,
+        tolerance: float = 1e-8,
+        max_iterations: int = 60,
+    ) -> None:
+        self.model = model
+        self.data = mujoco.MjData(model)
+        self.site = model.site(site).id
+        self.qpos = np.array([model.jnt_qposadr[model.joint(j).id] for j in joints])
+        self.dofs = np.array([model.jnt_dofadr[model.joint(j).id] for j in joints])
+        self.limits = limits
+        self.damping = damping
+        self.tolerance = tolerance
+        self.max_iterations = max_iterations
+        self._jacp = np.zeros((3, model.nv))
+        self._jacr = np.zeros((3, model.nv))
+
+    def forward(self, joints: NDArray) -> Pose:
+        """The site's pose (base frame) at joint positions (6,) [rad]."""
+        self.data.qpos[self.qpos] = joints
+        mujoco.mj_kinematics(self.model, self.data)
+        position, quaternion = self._site()
+        return Pose.trusted(position, quaternion)
+
+    def _site(self) -> tuple[NDArray, NDArray]:
+        quaternion = np.empty(4)
+        mujoco.mju_mat2Quat(quaternion, self.data.site_xmat[self.site])
+        return self.data.site_xpos[self.site].copy(), quaternion
+
+    def solve(self, target: Pose, start: NDArray) -> NDArray:
+        """Joint positions (6,) [rad] that reach `target` from `start` (6,), the nearest
+        solution by continuity.
+
+        Raises
+        ------
+        UnreachablePoseError
+            If no solution within the joint limits is found (the pose is outside the
+            workspace or needs a joint past its limit).
+        """
+        lower, upper = self.limits.T
+        q = np.clip(np.asarray(start, dtype=float), lower, upper)
+        goal_position, goal_quaternion = target.position, target.quaternion
+        damping = self.damping**2 * np.eye(6)
+        error = np.zeros(6)
+        for _ in range(self.max_iterations):
+            self.data.qpos[self.qpos] = q
+            mujoco.mj_kinematics(self.model, self.data)
+            position, quaternion = self._site()
+            error[:3] = goal_position - position
+            turn = np.empty(4)
+            mujoco.mju_negQuat(turn, quaternion)
+            mujoco.mju_mulQuat(turn, goal_quaternion, turn)
+            mujoco.mju_quat2Vel(error[3:], turn if turn[0] >= 0 else -turn, 1.0)
+            if np.abs(error).max() < self.tolerance:
+                return q
+            mujoco.mj_comPos(self.model, self.data)
+            mujoco.mj_jacSite(self.model, self.data, self._jacp, self._jacr, self.site)
+            jacobian = np.vstack((self._jacp[:, self.dofs], self._jacr[:, self.dofs]))
+            step = jacobian.T @ np.linalg.solve(jacobian @ jacobian.T + damping, error)
+            q = np.clip(q + step, lower, upper)
+        at_limit = [f"j{i + 1}" for i in range(6) if q[i] in (lower[i], upper[i])]
+        where = f"; joints at their limits: {', '.join(at_limit)}" if at_limit else ""
+        raise UnreachablePoseError(
+            f"no joint solution reaches {target} within the joint limits "
+            f"({1e3 * np.linalg.norm(error[:3]):.1f} mm, "
+            f"{np.degrees(np.linalg.norm(error[3:])):.2f}° short{where})"
+        )
