@@ -81,14 +81,20 @@ class ToolGeometry:
         return self.gripper_mass + 2 * self.finger_mass + self.peg_mass
 
 
+#: Length of the bolt's tip mesh [m]: the chamfer, then full radius for the rest of it.
+TIP_LENGTH = 0.006
+
+
 def chamfered_peg_tip(tool: ToolGeometry, n: int = 32) -> str:
-    """Vertices of the convex tip of the bolt: a ring of radius r − chamfer at the tip and one
-    of radius r a chamfer higher (tool frame, z out of the tool, tip at z = 0)."""
+    """Vertices of the convex tip of the bolt (tool frame, z out of the tool, tip at z = 0):
+    a ring of radius r − chamfer at the tip, one of radius r a chamfer higher, and one of
+    radius r at TIP_LENGTH, so the shaft meets the hole's rim on a smooth, obtuse edge."""
     angles = np.linspace(0.0, 2 * np.pi, n, endpoint=False)
     ring = np.stack((np.cos(angles), np.sin(angles)), axis=1)
     tip = np.column_stack((ring * (tool.peg_radius - tool.chamfer), np.zeros(n)))
     shoulder = np.column_stack((ring * tool.peg_radius, -np.full(n, tool.chamfer)))
-    return " ".join(f"{v:.6f}" for v in np.concatenate((tip, shoulder)).ravel())
+    shank = np.column_stack((ring * tool.peg_radius, -np.full(n, TIP_LENGTH)))
+    return " ".join(f"{v:.9f}" for v in np.concatenate((tip, shoulder, shank)).ravel())
 
 
 def arm_xml(tool: ToolGeometry) -> str:
@@ -97,7 +103,7 @@ def arm_xml(tool: ToolGeometry) -> str:
     Bodies: link1..link6, ft_sensor, gripper; sites: ft (sensor measuring face, in the
     gripper body), tcp (tool centre point).
     """
-    joint = 'damping="{d}" armature="{a}" range="{lo:.6f} {hi:.6f}" limited="true"'
+    joint = 'damping="{d}" armature="{a}" range="{lo:.12f} {hi:.12f}" limited="true"'
 
     def j(i: int, axis: str) -> str:
         lo, hi = JOINT_LIMITS[i]
@@ -108,7 +114,7 @@ def arm_xml(tool: ToolGeometry) -> str:
     finger_z = s_h + g_h + tool.finger_length / 2
     peg_top = s_h + g_h - 0.01
     tcp = tool.flange_to_tcp
-    shaft_length = tcp - tool.chamfer - peg_top
+    shaft_length = tcp - TIP_LENGTH - peg_top
     return f"""
     <body name="base" pos="0 0 0">
       <geom name="base" type="cylinder" size="0.09 0.06" pos="0 0 0.06" class="link"/>
@@ -171,7 +177,7 @@ def actuators_xml() -> str:
     target's velocity, so the damper acts on the velocity relative to the target)."""
     servos = "\n".join(
         f'<position name="servo_{name}" joint="{name}" kp="{SERVO_KP[i]}" kv="{SERVO_KV[i]}" '
-        f'forcerange="{-TORQUE_LIMITS[i]} {TORQUE_LIMITS[i]}" ctrlrange="{lo:.6f} {hi:.6f}"/>'
+        f'forcerange="{-TORQUE_LIMITS[i]} {TORQUE_LIMITS[i]}" ctrlrange="{lo:.12f} {hi:.12f}"/>'
         for i, (name, (lo, hi)) in enumerate(zip(JOINT_NAMES, JOINT_LIMITS, strict=True))
     )
     gears = (

@@ -31,7 +31,7 @@ CONTACT = 'solref="0.004 1" solimp="0.95 0.99 0.001"'
 
 
 def _vector(values) -> str:
-    return " ".join(f"{float(v):.6g}" for v in values)
+    return " ".join(f"{float(v):.10g}" for v in values)
 
 
 def _box(name: str, centre, half, yaw: float = 0.0, cls: str = "bar") -> str:
