@@ -5,9 +5,19 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup demo test lint bench lasa clean
+.PHONY: setup system demo test lint bench lasa clean
 
-setup: $(STAMP)
+setup: system $(STAMP)
+
+# Headless rendering needs libEGL (or OSMesa); install them from Debian when missing and root.
+system:
+	@if ! ldconfig -p | grep -q 'libEGL_mesa.so\|libOSMesa.so'; then \
+		if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+			apt-get update -qq && apt-get install -y -qq libegl1 libegl-mesa0 libgl1-mesa-dri libosmesa6 >/dev/null; \
+		else \
+			echo "warning: no libEGL or libOSMesa; install libegl1 (or libosmesa6) to render"; \
+		fi; \
+	fi
 
 $(STAMP): pyproject.toml
 	@$(PYTHON) -c 'import sys; sys.exit(sys.version_info < (3, 11))' || \
@@ -31,6 +41,7 @@ lint: setup
 bench: setup
 	$(BIN)/python -m pip install --quiet -e '.[test,lasa,bench]'
 	$(BIN)/python benchmarks/dmp_vs_peers.py
+	$(BIN)/python benchmarks/sim_speed.py
 
 lasa: setup
 	$(BIN)/hrca lasa
