@@ -55,16 +55,17 @@ def position_control(seconds: float) -> float:
 
 
 def contact_insertion(seconds: float) -> tuple[float, float]:
-    """Real-time factor of stiffness-mode control with the bolt in contact in the hole
-    (inserting, then pressing on), and the mean number of contacts."""
+    """Real-time factor of stiffness-mode control with the bolt in contact: 3 mm off the
+    hole's axis it comes down on the rim and presses on it; and the mean number of contacts."""
     cell = SimCell.from_seed(0)
     hole = cell.scene.target_hole
+    offset = Pose([0.003, 0.0, 0.0])
     with SimRobot(cell) as robot:
-        above = cell.hole_tool_pose(hole, height=0.001)
+        above = cell.hole_tool_pose(hole, height=0.001) @ offset
         for pose in straight_line(robot.state().tool, above, 0.2, robot.period):
             robot.command(pose)
         robot.set_mode(RobotMode.STIFFNESS, STIFFNESS)
-        below = cell.hole_tool_pose(hole, height=-0.02)
+        below = cell.hole_tool_pose(hole, height=-0.02) @ offset
         path = straight_line(above, below, 0.01, robot.period)
         cycles = int(seconds / robot.period)
         path += [below] * max(0, cycles - len(path))

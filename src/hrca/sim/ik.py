@@ -37,7 +37,7 @@ class InverseKinematics:
         joints: tuple[str, ...],
         limits: NDArray,
         damping: float = 1e-3,
-        tolerance: float = 1e-8,
+        tolerance: float = 1e-6,
         max_iterations: int = 60,
     ) -> None:
         self.model = model
@@ -49,8 +49,7 @@ class InverseKinematics:
         self.damping = damping
         self.tolerance = tolerance
         self.max_iterations = max_iterations
-        self._jacp = np.zeros((3, model.nv))
-        self._jacr = np.zeros((3, model.nv))
+        self._jacobian = np.zeros((6, model.nv))
 
     def forward(self, joints: NDArray) -> Pose:
         """The site's pose (base frame) at joint positions (6,) [rad]."""
@@ -75,26 +74,31 @@ class InverseKinematics:
             workspace or needs a joint past its limit).
         """
         lower, upper = self.limits.T
-        q = np.clip(np.asarray(start, dtype=float), lower, upper)
+        q = np.minimum(np.maximum(np.asarray(start, dtype=float), lower), upper)
         goal_position, goal_quaternion = target.position, target.quaternion
-        damping = self.damping**2 * np.eye(6)
-        error = np.zeros(6)
+        model, data, jacobian = self.model, self.data, self._jacobian
+        error, turn, quaternion = np.zeros(6), np.empty(4), np.empty(4)
+        gram, step = np.empty((6, 6)), np.empty(6)
         for _ in range(self.max_iterations):
-            self.data.qpos[self.qpos] = q
-            mujoco.mj_kinematics(self.model, self.data)
-            position, quaternion = self._site()
-            error[:3] = goal_position - position
-            turn = np.empty(4)
+            data.qpos[self.qpos] = q
+            mujoco.mj_kinematics(model, data)
+            mujoco.mju_mat2Quat(quaternion, data.site_xmat[self.site])
+            error[:3] = goal_position - data.site_xpos[self.site]
             mujoco.mju_negQuat(turn, quaternion)
             mujoco.mju_mulQuat(turn, goal_quaternion, turn)
-            mujoco.mju_quat2Vel(error[3:], turn if turn[0] >= 0 else -turn, 1.0)
+            if turn[0] < 0.0:
+                turn *= -1.0
+            mujoco.mju_quat2Vel(error[3:], turn, 1.0)
             if np.abs(error).max() < self.tolerance:
                 return q
-            mujoco.mj_comPos(self.model, self.data)
-            mujoco.mj_jacSite(self.model, self.data, self._jacp, self._jacr, self.site)
-            jacobian = np.vstack((self._jacp[:, self.dofs], self._jacr[:, self.dofs]))
-            step = jacobian.T @ np.linalg.solve(jacobian @ jacobian.T + damping, error)
-            q = np.clip(q + step, lower, upper)
+            mujoco.mj_comPos(model, data)
+            mujoco.mj_jacSite(model, data, jacobian[:3], jacobian[3:], self.site)
+            arm = jacobian[:, self.dofs]
+            np.matmul(arm, arm.T, out=gram)
+            gram.flat[::7] += self.damping**2
+            mujoco.mju_cholFactor(gram, 0.0)
+            mujoco.mju_cholSolve(step, gram, error)
+            q = np.minimum(np.maximum(q + arm.T @ step, lower), upper)
         at_limit = [f"j{i + 1}" for i in range(6) if q[i] in (lower[i], upper[i])]
         where = f"; joints at their limits: {', '.join(at_limit)}" if at_limit else ""
         raise UnreachablePoseError(
