@@ -8,11 +8,11 @@ Run:  python benchmarks/sim_speed.py [--quick]
 from __future__ import annotations
 
 import argparse
+import importlib.metadata
 import os
 import platform
 import time
 
-import mujoco
 import numpy as np
 from rich.console import Console
 from rich.table import Table
@@ -29,6 +29,8 @@ STIFFNESS = [500.0, 500.0, 800.0, 20.0, 20.0, 20.0]
 
 def physics_only(seconds: float) -> float:
     """Real-time factor of bare mj_step with the servos holding the arm."""
+    import mujoco  # after hrca.sim, which picks the headless GL backend
+
     cell = SimCell.from_seed(0)
     steps = int(seconds / cell.timestep)
     start = time.perf_counter()
@@ -78,10 +80,12 @@ def contact_insertion(seconds: float) -> tuple[float, float]:
     return (cycles * robot.period) / wall, float(np.mean(contacts))
 
 
-def frame_time(frames: int) -> float:
-    """Milliseconds per RGB-D frame: colour, depth, segmentation and the depth noise model."""
+def frame_time(frames: int, segmentation: bool) -> float:
+    """Milliseconds per RGB-D frame: colour and depth with the depth noise model, and the
+    ground-truth segmentation if asked."""
     cell = SimCell.from_seed(0)
-    with SimRGBDCamera(cell, np.random.default_rng(0)) as camera:
+    camera = SimRGBDCamera(cell, np.random.default_rng(0), segmentation=segmentation)
+    with camera:
         camera.capture()  # first render sets up the GL context
         start = time.perf_counter()
         for _ in range(frames):
@@ -102,7 +106,7 @@ def main(argv: list[str] | None = None) -> int:
         cpu = names[0] if names else cpu
     console.print(
         f"{cpu} · {os.cpu_count()} cores (one used) · Python {platform.python_version()} · "
-        f"mujoco {mujoco.__version__} · MUJOCO_GL={os.environ.get('MUJOCO_GL')}"
+        f"mujoco {importlib.metadata.version('mujoco')} · MUJOCO_GL={os.environ.get('MUJOCO_GL')}"
     )
     table = Table(title="MuJoCo twin speed (1 ms physics steps)", title_justify="left")
     for column in ("measurement", "hrca", "real time", "goal"):

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+import hrca.sim  # noqa: F401  (picks the headless GL backend before any test imports mujoco)
 from hrca.dmp.synthetic import Demonstration, synthetic_demonstration
 
 

@@ -112,3 +112,46 @@ def lasa(
     console.print(
         f"Mean RMSE over {len(results)} shapes: {np.mean([r.rmse_mm for r in results]):.4f} mm"
     )
+
+
+sim_app = typer.Typer(help="The MuJoCo twin of the cell.", no_args_is_help=True)
+app.add_typer(sim_app, name="sim")
+
+
+@sim_app.command("view")
+def sim_view(
+    seed: Annotated[int, typer.Option(min=0, help="Seed of the scene and the depth noise.")] = 0,
+    out: Annotated[
+        Path,
+        typer.Option(help="Folder for color.png, depth.png, segmentation.png, camera.json."),
+    ] = Path("out"),
+    noise: Annotated[
+        bool, typer.Option("--noise/--no-noise", help="Depth errors of a RealSense D435.")
+    ] = True,
+) -> None:
+    """Render one RGB-D frame of a randomised scene, with ground-truth segmentation and hole
+    poses."""
+    from hrca.sim.camera import D435_NOISE
+    from hrca.sim.view import export_view
+
+    try:
+        with console.status("rendering the cell"):
+            report = export_view(seed, out, D435_NOISE if noise else None)
+    except (HrcaError, OSError) as error:
+        console.print(f"[red]error:[/red] {error}")
+        raise typer.Exit(1) from error
+    k = report.frame.intrinsics
+    console.print(
+        f"Scene {seed}: target hole {report.scene.target_hole}; {k.width} × {k.height} px, "
+        f"fx = {k.fx:.1f} px, {100 * report.valid_fraction:.1f} % of pixels with depth"
+    )
+    table = Table(title="Hole poses (ground truth, base frame)")
+    for column in ("hole", "x [mm]", "y [mm]", "z [mm]"):
+        table.add_column(column, justify="right")
+    for i, pose in enumerate(report.scene.hole_poses()):
+        x, y, z = 1000 * pose.position
+        table.add_row(f"{i}", f"{x:.1f}", f"{y:.1f}", f"{z:.1f}")
+    console.print(table)
+    for path in (report.color_path, report.depth_path, report.segmentation_path):
+        console.print(f"Wrote {path}")
+    console.print(f"Wrote {report.camera_path}")

@@ -82,12 +82,14 @@ class SimCell:
         self._listeners.append(listener)
 
     def step(self, n: int = 1) -> None:
-        """Advance the physics by n steps."""
+        """Advance the physics by n steps; positions (poses of bodies and sites) are then
+        those of the new state (mj_step leaves them one step behind)."""
         for _ in range(n):
             self._apply_push()
             mujoco.mj_step(self.model, self.data)
             for listener in self._listeners:
                 listener()
+        mujoco.mj_kinematics(self.model, self.data)
 
     def advance(self, duration: float) -> None:
         """Advance the physics by `duration` [s] (rounded to whole steps)."""

@@ -170,7 +170,7 @@ def cell_xml(scene: Scene, tool: ToolGeometry | None = None) -> str:
            castshadow="false"/>
     <geom name="table" type="plane" size="1.2 1.2 0.01" material="table" contype="4"
           conaffinity="4"/>
-    <camera name="d435" pos="{_vector(CAMERA_POSITION)}" xyaxes="{xyaxes}" fovy="{fovy:.6f}"/>
+    <camera name="d435" pos="{_vector(CAMERA_POSITION)}" xyaxes="{xyaxes}" fovy="{fovy:.10f}"/>
     <body name="fixture" {_frame(scene.T_base_fixture())}>
       {fixture}
     </body>

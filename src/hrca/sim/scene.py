@@ -101,7 +101,9 @@ def sample_scene(
     bar: BarGeometry | None = None,
     randomize_appearance: bool = True,
 ) -> Scene:
-    """A random placement (and look) of the bar, reproducible from `seed`."""
+    """A random placement (and look) of the bar, reproducible from `seed` (an int ≥ 0)."""
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise InvalidInputError(f"seed must be an integer ≥ 0, got {seed!r}")
     ranges = ranges or PlacementRanges()
     bar = bar or BarGeometry()
     rng = np.random.default_rng(seed)
