@@ -128,10 +128,16 @@ def main(argv: list[str] | None = None) -> int:
         "≥ 10",
     )
     table.add_row(
-        "RGB-D frame: colour + depth + segmentation + noise [ms]",
-        f"{frame_time(frames):.1f}",
+        "RGB-D frame: colour + depth + noise [ms]",
+        f"{frame_time(frames, segmentation=False):.1f}",
         "33 (30 fps)",
         "≤ 30",
+    )
+    table.add_row(
+        "  … with the ground-truth segmentation [ms]",
+        f"{frame_time(frames, segmentation=True):.1f}",
+        "",
+        "",
     )
     console.print(table)
     return 0

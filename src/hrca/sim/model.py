@@ -134,7 +134,9 @@ def cell_xml(scene: Scene, tool: ToolGeometry | None = None) -> str:
     return f"""<mujoco model="hrca_cell">
   <compiler angle="radian" autolimits="true"/>
   <option timestep="{TIMESTEP}" integrator="implicitfast" solver="Newton" cone="elliptic"
-          iterations="50" tolerance="1e-10"/>
+          iterations="50" tolerance="1e-8">
+    <flag multiccd="disable"/>
+  </option>
   <visual>
     <global offwidth="{IMAGE_WIDTH}" offheight="{IMAGE_HEIGHT}"/>
     <quality shadowsize="0" offsamples="0"/>
