@@ -1,0 +1,301 @@
+"""The demonstration file: round trip, crash safety, clear errors, readable with plain h5py."""
+
+import shutil
+import subprocess
+import sys
+import textwrap
+
+import h5py
+import numpy as np
+import pytest
+
+from hrca.errors import FileFormatError, HrcaError, InvalidInputError
+from hrca.geometry import Pose
+from hrca.recording import (
+    FORMAT,
+    VERSION,
+    DemonstrationWriter,
+    RecordingClosedError,
+    read_demonstration,
+)
+
+GAINS = {"stiffness": np.array([2e3, 2e3, 2e3, 50.0, 50.0, 50.0]), "deadband_n": 0.5}
+T_TOOL_SENSOR = Pose(np.array([0.0, 0.0, -0.05]), np.array([0.0, 0.0, 0.0, 1.0]))
+HOLE = Pose(np.array([0.4, 0.1, 0.05]), np.array([0.9, 0.1, 0.2, 0.3]))
+
+
+def writer(path, **kwargs):
+    options = {
+        "robot": "MELFA RV-5AS-D (sim)",
+        "controller": "ktc",
+        "gains": GAINS,
+        "T_tool_sensor": T_TOOL_SENSOR,
+        "sensor_frame": "ft",
+        "notes": "test",
+    }
+    return DemonstrationWriter(path, **(options | kwargs))
+
+
+def samples(rng, n):
+    q = rng.normal(size=(n, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    qc = rng.normal(size=(n, 4))
+    qc /= np.linalg.norm(qc, axis=1, keepdims=True)
+    return {
+        "times": np.arange(n) * 0.0035,
+        "positions": rng.normal(size=(n, 3)),
+        # as Pose stores them (renormalised), so the round trip can be compared exactly
+        "quaternions": np.array([Pose(quaternion=x).quaternion for x in q]),
+        "joints": rng.normal(size=(n, 6)),
+        "wrench_raw": rng.normal(size=(n, 6)),
+        "wrench_control": rng.normal(size=(n, 6)),
+        "commanded_positions": rng.normal(size=(n, 3)),
+        "commanded_quaternions": np.array([Pose(quaternion=x).quaternion for x in qc]),
+    }
+
+
+def record(rec, data, start=0, stop=None):
+    stop = len(data["times"]) if stop is None else stop
+    for i in range(start, stop):
+        rec.append(
+            data["times"][i],
+            Pose(data["positions"][i], data["quaternions"][i]),
+            data["joints"][i],
+            data["wrench_raw"][i],
+            data["wrench_control"][i],
+            Pose(data["commanded_positions"][i], data["commanded_quaternions"][i]),
+        )
+
+
+def test_round_trip_of_everything(tmp_path, rng):
+    path = tmp_path / "demo.h5"
+    data = samples(rng, 237)  # not a multiple of the block
+    with writer(path, flush_every=50) as rec:
+        rec.event(0.0, "start")
+        record(rec, data)
+        rec.event(0.3, "pedal")
+        rec.set_hole(HOLE)
+        rec.event(0.8, "stop")
+    demo = read_demonstration(path)
+    assert demo.complete
+    assert len(demo) == 237
+    for name, values in data.items():  # quaternions: Pose renormalises (to 1 ulp)
+        np.testing.assert_allclose(getattr(demo, name), values, rtol=0, atol=1e-15, err_msg=name)
+    assert demo.events == [(0.0, "start"), (0.3, "pedal"), (0.8, "stop")]
+    assert demo.hole is not None
+    np.testing.assert_array_equal(demo.hole.position, HOLE.position)
+    np.testing.assert_allclose(demo.hole.quaternion, HOLE.quaternion, atol=1e-15)
+    np.testing.assert_array_equal(demo.T_tool_sensor.position, T_TOOL_SENSOR.position)
+    np.testing.assert_array_equal(demo.gains["stiffness"], GAINS["stiffness"])
+    assert demo.gains["deadband_n"] == 0.5
+    meta = demo.metadata
+    assert meta["format"] == FORMAT
+    assert meta["version"] == VERSION
+    assert meta["robot"] == "MELFA RV-5AS-D (sim)"
+    assert meta["controller"] == "ktc"
+    assert meta["sensor_frame"] == "ft"
+    assert meta["control_frame"] == "tool"
+    assert meta["quaternion_order"] == "wxyz"
+    assert meta["notes"] == "test"
+    assert meta["created"].startswith("20")
+    assert meta["closed"] >= meta["created"]
+
+
+def test_hole_is_optional_and_can_be_given_at_start(tmp_path, rng):
+    with writer(tmp_path / "a.h5") as rec:
+        record(rec, samples(rng, 3))
+    assert read_demonstration(tmp_path / "a.h5").hole is None
+    with writer(tmp_path / "b.h5", T_base_hole=HOLE):
+        pass
+    demo = read_demonstration(tmp_path / "b.h5")
+    assert demo.hole is not None
+    assert len(demo) == 0
+
+
+def test_readable_with_plain_h5py(tmp_path, rng):
+    path = tmp_path / "demo.h5"
+    with writer(path, T_base_hole=HOLE) as rec:
+        record(rec, samples(rng, 120))
+        rec.event(0.1, "pedal")
+    with h5py.File(path, "r") as f:
+        assert f.attrs["format"] == "hrca.demonstration"
+        assert f.attrs["version"] == 1
+        assert f.attrs["quaternion_order"] == "wxyz"
+        assert f.attrs["n_samples"] == 120
+        assert f.attrs["complete"] == 1
+        widths = {
+            "time": None,
+            "T_base_tool_position": 3,
+            "T_base_tool_quaternion": 4,
+            "joint_positions": 6,
+            "wrench_sensor": 6,
+            "wrench_control": 6,
+            "T_base_command_position": 3,
+            "T_base_command_quaternion": 4,
+        }
+        assert set(f["samples"]) == set(widths)
+        for name, width in widths.items():
+            dataset = f["samples"][name]
+            assert dataset.shape == ((120,) if width is None else (120, width))
+            assert dataset.dtype == np.float64
+            assert "units" in dataset.attrs
+        assert f["samples/wrench_sensor"].attrs["frame"] == "sensor"
+        assert f["events/name"].asstr()[()].tolist() == ["pedal"]
+        assert f["events/time"][()].tolist() == [0.1]
+        assert f["T_base_hole/position"].shape == (1, 3)
+        assert f["T_tool_sensor/quaternion"].shape == (4,)
+        assert set(f["controller_gains"].attrs) == {"stiffness", "deadband_n"}
+
+
+CRASH_SCRIPT = textwrap.dedent(
+    """
+    import os, sys
+    import numpy as np
+    from hrca.geometry import Pose
+    from hrca.recording import DemonstrationWriter
+
+    rec = DemonstrationWriter(
+        sys.argv[1], robot="sim", controller="native", gains={"k": 1.0},
+        T_tool_sensor=Pose(), sensor_frame="ft", flush_every=100,
+    )
+    rec.set_hole(Pose(np.array([0.4, 0.0, 0.1]), np.array([1.0, 0.0, 0.0, 0.0])))
+    pose = Pose(np.array([0.3, 0.0, 0.2]), np.array([0.0, 1.0, 0.0, 0.0]))
+    for i in range(1050):
+        if i == 250:
+            rec.event(i * 0.0035, "pedal")
+        rec.append(i * 0.0035, pose, np.full(6, float(i)), np.zeros(6), np.ones(6), pose)
+    os._exit(1)  # dies without closing: 50 samples still in the buffer
+    """
+)
+
+
+def test_crash_loses_nothing_already_flushed(tmp_path):
+    path = tmp_path / "crashed.h5"
+    result = subprocess.run(
+        [sys.executable, "-c", CRASH_SCRIPT, str(path)], capture_output=True, text=True, check=False
+    )
+    assert result.returncode == 1, result.stderr
+    demo = read_demonstration(path)
+    assert demo.complete is False
+    assert len(demo) == 1000
+    np.testing.assert_array_equal(demo.joints[:, 0], np.arange(1000.0))
+    np.testing.assert_allclose(demo.times, np.arange(1000) * 0.0035)
+    assert demo.events == [(250 * 0.0035, "pedal")]
+    assert demo.hole is not None
+    assert demo.metadata["controller"] == "native"
+
+
+def test_copy_taken_before_close_reads_up_to_last_flush(tmp_path, rng):
+    path = tmp_path / "live.h5"
+    data = samples(rng, 130)
+    with writer(path, flush_every=50) as rec:
+        record(rec, data)
+        shutil.copy(path, tmp_path / "copy.h5")
+    demo = read_demonstration(tmp_path / "copy.h5")
+    assert demo.complete is False
+    assert len(demo) == 100
+    np.testing.assert_array_equal(demo.joints, data["joints"][:100])
+    assert read_demonstration(path).complete
+
+
+def test_truncated_file_is_a_format_error(tmp_path, rng):
+    path = tmp_path / "demo.h5"
+    with writer(path) as rec:
+        record(rec, samples(rng, 500))
+    cut = tmp_path / "cut.h5"
+    cut.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
+    with pytest.raises(FileFormatError, match=r"cut\.h5"):
+        read_demonstration(cut)
+
+
+def test_not_hdf5_is_a_format_error(tmp_path, rng):
+    path = tmp_path / "noise.h5"
+    path.write_bytes(rng.integers(0, 256, size=4096, dtype=np.uint8).tobytes())
+    with pytest.raises(FileFormatError, match="not a readable HDF5 file"):
+        read_demonstration(path)
+    with pytest.raises(FileNotFoundError):
+        read_demonstration(tmp_path / "missing.h5")
+
+
+@pytest.mark.parametrize(
+    ("attribute", "value", "message"),
+    [
+        ("format", "hrca.run", "has format 'hrca.run', expected 'hrca.demonstration'"),
+        ("version", 2, "has version 2 of hrca.demonstration"),
+    ],
+)
+def test_wrong_format_or_version_is_a_format_error(tmp_path, attribute, value, message):
+    path = tmp_path / "demo.h5"
+    with writer(path):
+        pass
+    with h5py.File(path, "r+") as f:
+        f.attrs[attribute] = value
+    with pytest.raises(FileFormatError, match=message):
+        read_demonstration(path)
+
+
+def test_missing_dataset_is_a_format_error(tmp_path):
+    path = tmp_path / "demo.h5"
+    with writer(path):
+        pass
+    with h5py.File(path, "r+") as f:
+        del f["samples/wrench_control"]
+    with pytest.raises(FileFormatError, match="missing dataset /samples/wrench_control"):
+        read_demonstration(path)
+
+
+def test_nan_is_refused_and_nothing_is_written(tmp_path, rng):
+    path = tmp_path / "demo.h5"
+    data = samples(rng, 4)
+    pose = Pose()
+    with writer(path) as rec:
+        record(rec, data, 0, 2)
+        bad = np.zeros(6)
+        bad[3] = np.nan
+        with pytest.raises(InvalidInputError, match=r"wrench_control holds NaN.*index 3"):
+            rec.append(1.0, pose, np.zeros(6), np.zeros(6), bad, pose)
+        with pytest.raises(InvalidInputError, match="time holds NaN"):
+            rec.append(float("nan"), pose, np.zeros(6), np.zeros(6), np.zeros(6), pose)
+        with pytest.raises(InvalidInputError, match=r"joints must have shape \(6,\), got \(5,\)"):
+            rec.append(1.0, pose, np.zeros(5), np.zeros(6), np.zeros(6), pose)
+        with pytest.raises(InvalidInputError, match="tool must be a Pose"):
+            rec.append(1.0, np.zeros(7), np.zeros(6), np.zeros(6), np.zeros(6), pose)
+        with pytest.raises(InvalidInputError, match="time must increase"):
+            rec.append(0.0, pose, np.zeros(6), np.zeros(6), np.zeros(6), pose)
+        with pytest.raises(InvalidInputError, match="event name"):
+            rec.event(1.0, "")
+        with pytest.raises(InvalidInputError, match="event time must be finite"):
+            rec.event(float("inf"), "pedal")
+        assert rec.n_samples == 2
+        record(rec, data, 2, 4)  # the refused samples left no trace
+    demo = read_demonstration(path)
+    np.testing.assert_array_equal(demo.wrench_control, data["wrench_control"])
+
+
+def test_appending_after_close_is_a_clear_error(tmp_path):
+    rec = writer(tmp_path / "demo.h5")
+    rec.close()
+    rec.close()  # idempotent
+    assert rec.closed
+    pose = Pose()
+    with pytest.raises(RecordingClosedError, match=r"cannot append: the recording .* is closed"):
+        rec.append(0.0, pose, np.zeros(6), np.zeros(6), np.zeros(6), pose)
+    with pytest.raises(HrcaError, match="closed"):
+        rec.event(0.0, "pedal")
+    with pytest.raises(HrcaError, match="closed"):
+        rec.set_hole(HOLE)
+
+
+def test_bad_configuration_and_existing_file_are_refused(tmp_path):
+    with pytest.raises(InvalidInputError, match=r"controller must be one of \['ktc', 'native'\]"):
+        writer(tmp_path / "a.h5", controller="teach")
+    with pytest.raises(InvalidInputError, match=r"gains\['k'\] holds NaN"):
+        writer(tmp_path / "b.h5", gains={"k": float("nan")})
+    assert not (tmp_path / "a.h5").exists()
+    with writer(tmp_path / "c.h5"):
+        pass
+    with pytest.raises(InvalidInputError, match="exists; pass overwrite=True"):
+        writer(tmp_path / "c.h5")
+    with writer(tmp_path / "c.h5", overwrite=True, robot="other"):
+        pass
+    assert read_demonstration(tmp_path / "c.h5").metadata["robot"] == "other"
