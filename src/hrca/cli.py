@@ -155,3 +155,70 @@ def sim_view(
     for path in (report.color_path, report.depth_path, report.segmentation_path):
         console.print(f"Wrote {path}")
     console.print(f"Wrote {report.camera_path}")
+
+
+@app.command()
+def teach(
+    out: Annotated[Path, typer.Option(help="Demonstration file to write (HDF5).")],
+    controller: Annotated[
+        str, typer.Option(help="ktc (admittance) or native (teach mode).")
+    ] = "ktc",
+    backend: Annotated[str, typer.Option(help="Only 'sim' (the MuJoCo twin) so far.")] = "sim",
+    seed: Annotated[int, typer.Option(help="Scene seed (bar placement).")] = 0,
+    person: Annotated[int, typer.Option(help="Seed of the simulated person.")] = 1,
+) -> None:
+    """Record one demonstration of the insertion; the simulated person does the pushing."""
+    from hrca.experiments.ktc import measures
+    from hrca.experiments.ktc import teach as record_demonstration
+
+    if backend != "sim":
+        console.print(f"[red]error:[/red] backend {backend!r} is not available; use 'sim'")
+        raise typer.Exit(1)
+    try:
+        with console.status(f"teaching with {controller}"):
+            run = record_demonstration(controller, seed, person, out)
+    except (HrcaError, OSError) as error:
+        console.print(f"[red]error:[/red] {error}")
+        raise typer.Exit(1) from error
+    figures = measures(run)
+    console.print(
+        f"{'Inserted' if run.inserted else 'Not inserted'} after {figures['time_s']:.2f} s; "
+        f"peak hand force {figures['peak_force_n']:.1f} N, jerk norm {figures['jerk_norm']:.2f} "
+        f"m/s³; stop: {run.stop}. Written to {out}"
+    )
+
+
+experiment_app = typer.Typer(help="The paper's experiments.", no_args_is_help=True)
+app.add_typer(experiment_app, name="experiment")
+
+
+@experiment_app.command("ktc")
+def experiment_ktc(
+    out: Annotated[Path, typer.Option(help="Folder for the results.")] = Path("out/ktc"),
+    demos: Annotated[int, typer.Option(min=1, max=50, help="Demonstrations per controller.")] = 5,
+    seed: Annotated[int, typer.Option(help="Scene seed.")] = 0,
+) -> None:
+    """Tables I and II: teaching time, jerk and hand force, KTC against the native teach mode."""
+    from hrca.experiments.ktc import teaching_experiment
+
+    with console.status("teaching") as status:
+        results = teaching_experiment(
+            demos, out, seed, lambda c, i: status.update(f"{c}: demonstration {i + 1} done")
+        )
+    table = Table(title=f"{demos} demonstrations per controller (simulated person)")
+    for column in ("measure", "KTC", "native"):
+        table.add_column(column, justify="right")
+    for key in ("time_s", "jerk_norm", "max_jerk", "peak_force_n"):
+        ktc, native = results["ktc"][key], results["native"][key]
+        table.add_row(
+            key,
+            f"{ktc['mean']:.2f} ± {ktc['std']:.2f}",
+            f"{native['mean']:.2f} ± {native['std']:.2f}",
+        )
+    table.add_row(
+        "inserted",
+        f"{results['ktc']['success']}/{demos}",
+        f"{results['native']['success']}/{demos}",
+    )
+    console.print(table)
+    console.print(f"Written to {out}/results.json, report.md and ktc_forces.png")

@@ -1,0 +1,112 @@
+"""The robot's own teach mode, the baseline of the paper's Tables I and II: with the servos off
+(brakes released, gravity held by the controller), the person back-drives every motor through
+its reducer. There is no F/T sensor and no admittance: what the hand feels is the drive train.
+
+Per joint the drive train is a Coulomb friction τ_c [N·m] (the reducer's back-driving torque
+plus the motor's bearing, seal and brake drag, all seen at the output), a viscous friction
+b [N·m·s/rad] (lubricant churning, ∝ ratio² on the motor side) and the rotor inertia reflected
+through the reducer, the armature ``ratio² × J_rotor`` [kg·m²]. A joint stays put while the
+load on it is below τ_c, so the arm as a whole stays put while every component of ``Jᵀ w`` is,
+for the hand's wrench w at the tool.
+
+The numbers (`NATIVE_TEACH`) are for a 5 kg-payload 6-axis arm like the MELFA RV-5AS-D:
+cycloidal (RV-type) reducers of ratio 121 on J1/J2, harmonic drives of ratio ~100 on J3–J6,
+AC servomotors of 50–400 W with brakes (rotor inertias 0.05–0.45 × 10⁻⁴ kg·m², catalogue
+order). The back-driving torques are the catalogue order of a reducer's starting torque at its
+input times the ratio (0.15–0.25 N·m × 121 ≈ 20–30 N·m for the RV reducers; 5–10 N·m for the
+small harmonic drives) plus the motor side (~0.03–0.05 N·m × ratio): 30, 30, 25 N·m on the
+main axes and 14, 14, 6 N·m on the wrist. The wrist values sit at the high end on purpose: the
+hand pushes at the bolt's tip, 0.26 m from the wrist pitch axis, and the paper reports that its
+operators needed more than 50 N in the native teach mode (against ~12 N with the KTC). They are
+representative, not measured on the RV-5AS-D.
+
+Static: a pure force f along a unit direction d at the tool starts the arm moving when the
+first joint slips, at ``|f| = min_i τ_c,i / |(J_vᵀ d)_i|`` (`breakaway_force`); in the cell's
+home pose that is 54 N along x (wrist pitch), 59 N along y (forearm roll) and 59 N along z
+(elbow). Translating the tool along d without turning it needs, by virtual work, a force along d of
+``Σ_i τ_c,i |(J⁻¹ [d; 0])_i|`` (`translation_force`: 125, 80 and 95 N there): a person pushing
+the tool where they want it to go feels both, and then the viscous torques and the armature
+(several kg of reflected mass at the tool) on top while it moves.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from hrca.errors import InvalidInputError
+from hrca.validation import finite_array
+
+
+@dataclass(frozen=True)
+class NativeTeachModel:
+    """Drive-train friction and inertia of each of the 6 joints, seen at the joint output.
+
+    Parameters
+    ----------
+    coulomb : (6,) [N·m]
+        Coulomb (breakaway and sliding) friction torque.
+    viscous : (6,) [N·m·s/rad]
+        Viscous friction.
+    gear_ratio : (6,)
+        Reducer ratio (motor turns per joint turn).
+    rotor_inertia : (6,) [kg·m²]
+        Inertia of the motor's rotor (with brake and the reducer's input), motor side.
+    """
+
+    coulomb: tuple[float, ...] = (30.0, 30.0, 25.0, 14.0, 14.0, 6.0)
+    viscous: tuple[float, ...] = (4.0, 4.0, 2.5, 0.8, 0.8, 0.4)
+    gear_ratio: tuple[float, ...] = (121.0, 121.0, 101.0, 100.0, 100.0, 100.0)
+    rotor_inertia: tuple[float, ...] = (0.45e-4, 0.45e-4, 0.25e-4, 0.09e-4, 0.09e-4, 0.05e-4)
+
+    def __post_init__(self) -> None:
+        for name in ("coulomb", "viscous", "gear_ratio", "rotor_inertia"):
+            values = finite_array(name, getattr(self, name), (6,))
+            if np.any(values < 0.0):
+                raise InvalidInputError(f"{name} must be ≥ 0 for each joint, got {values}")
+            object.__setattr__(self, name, tuple(float(v) for v in values))
+
+    @property
+    def armature(self) -> NDArray:
+        """Reflected rotor inertia ``gear_ratio² × rotor_inertia`` (6,) [kg·m²]."""
+        return np.square(self.gear_ratio) * np.asarray(self.rotor_inertia)
+
+    def breakaway_force(self, jacobian: ArrayLike, direction: ArrayLike) -> float:
+        """Smallest pure force [N] at the tool along `direction` (3,) (base frame, any
+        length) that makes a joint slip, for the tool Jacobian (6, 6) (base frame, rows
+        linear then angular, as from mj_jacSite)."""
+        jacobian, d = _checked(jacobian, direction)
+        load = np.abs(jacobian[:3].T @ d)  # joint torques per newton [N·m/N]
+        coulomb = np.asarray(self.coulomb)
+        moving = load > 1e-12
+        if not np.any(moving):
+            return float("inf")
+        return float(np.min(coulomb[moving] / load[moving]))
+
+    def translation_force(self, jacobian: ArrayLike, direction: ArrayLike) -> float:
+        """Force [N] along `direction` (3,) (base frame) needed to start translating the tool
+        along it without turning it (virtual work against the Coulomb torques), for the tool
+        Jacobian (6, 6) (base frame, linear rows first)."""
+        jacobian, d = _checked(jacobian, direction)
+        try:
+            joint_rates = np.linalg.solve(jacobian, np.concatenate((d, np.zeros(3))))
+        except np.linalg.LinAlgError as error:
+            raise InvalidInputError(
+                "the Jacobian is singular: the arm is in a singularity"
+            ) from error
+        return float(np.abs(joint_rates) @ np.asarray(self.coulomb))
+
+
+def _checked(jacobian: ArrayLike, direction: ArrayLike) -> tuple[NDArray, NDArray]:
+    jacobian = finite_array("jacobian", jacobian, (6, 6))
+    d = finite_array("direction", direction, (3,))
+    norm = np.linalg.norm(d)
+    if norm < 1e-12:
+        raise InvalidInputError("direction must be a non-zero vector (3,)")
+    return jacobian, d / norm
+
+
+#: The native teach mode of the paper's robot class (see the module docstring).
+NATIVE_TEACH = NativeTeachModel()

@@ -1,0 +1,290 @@
+"""The paper's teaching experiment (Tables I and II) in the twin: the simulated worker
+teaches the insertion with the admittance KTC and with the robot's native teach mode, and
+the demonstrations are compared on time, jerk and the force the hand needed.
+
+Every figure comes from hrca's models (the arm, its drive-train friction, the sensor, the
+simulated person), not from a person on a real robot.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from hrca.control.admittance import AdmittanceController, KTCGains, SafetyLimits, Stop
+from hrca.control.gravity import estimate_tool_load
+from hrca.control.motion import straight_line
+from hrca.control.teaching import run_teaching
+from hrca.errors import HrcaError
+from hrca.geometry import Pose, quat_exp, quat_multiply
+from hrca.hardware.interfaces import RobotState, Wrench
+from hrca.recording import DemonstrationWriter
+from hrca.sim.backdrive import BackdriveMode
+from hrca.sim.cell import SimCell
+from hrca.sim.ft_sensor import SimForceTorqueSensor
+from hrca.sim.operator import OperatorParams, SimulatedOperator
+from hrca.sim.robot import SimRobot
+
+CONTROLLERS = ("ktc", "native")
+#: The simulated worker; turning pushes stay within the F/T sensor's ±4 N·m range.
+PERSON = OperatorParams(max_torque=2.5, align_position=0.0005, align_dwell=0.3, insert_speed=0.01)
+#: Tilts of the tool (rotation vectors [rad], base frame) for the tool-load calibration.
+CALIBRATION_TILTS = ((0.0, 0.0, 0.0), (0.6, 0.0, 0.0), (0.0, 0.6, 0.0), (-0.5, 0.0, 0.4))
+
+
+@dataclass(frozen=True)
+class DemonstrationRun:
+    """One teaching run: times (N,) [s], tool positions (N, 3) [m], the hand's force on the
+    tool (N, 3) [N, base frame], whether the bolt ended in the hole, and the stop reason."""
+
+    controller: str
+    times: NDArray
+    positions: NDArray
+    hand_forces: NDArray
+    inserted: bool
+    stop: str
+
+    @property
+    def duration(self) -> float:
+        """Demonstration time [s]: from the first motion to the end of the insertion."""
+        return float(self.times[-1] - self.times[0])
+
+
+def jerk(times: NDArray, positions: NDArray) -> NDArray:
+    """Jerk (N, 3) [m/s³]: finite differences of the tool trajectory taken three times."""
+    derivative = positions
+    for _ in range(3):
+        derivative = np.gradient(derivative, times, axis=0)
+    return derivative
+
+
+def calibrate_tool_load(robot: SimRobot, sensor: SimForceTorqueSensor, cell: SimCell):
+    """Hold the tool still in a few orientations, read the sensor, and estimate its weight
+    (`estimate_tool_load`); returns to the start pose."""
+    start = robot.state().tool
+    orientations, wrenches = [], []
+    for tilt in CALIBRATION_TILTS:
+        goal = Pose(start.position, quat_multiply(quat_exp(0.5 * np.array(tilt)), start.quaternion))
+        for pose in straight_line(robot.state().tool, goal, 0.2, robot.period):
+            robot.command(pose)
+        for _ in range(60):
+            robot.command(goal)
+        cell.advance(0.05)
+        readings = []
+        for _ in range(50):
+            cell.step()
+            readings.append(_raw(sensor))
+        orientations.append((cell.T_base_sensor()).quaternion)
+        wrenches.append(np.mean(readings, axis=0))
+    for pose in straight_line(robot.state().tool, start, 0.2, robot.period):
+        robot.command(pose)
+    for _ in range(60):
+        robot.command(start)
+    load, _ = estimate_tool_load(np.array(orientations), np.array(wrenches))
+    return load
+
+
+def _raw(sensor: SimForceTorqueSensor) -> NDArray:
+    return sensor.read().as_array()
+
+
+def teach(
+    controller: str,
+    scene_seed: int,
+    person_seed: int,
+    out: Path | None = None,
+    max_duration: float = 60.0,
+) -> DemonstrationRun:
+    """One demonstration of the insertion into the scene's target hole by the simulated
+    person, with the KTC or in the native teach mode; recorded to `out` (HDF5) if given."""
+    if controller not in CONTROLLERS:
+        raise HrcaError(f"controller must be one of {CONTROLLERS}, got {controller!r}")
+    cell = SimCell.from_seed(scene_seed)
+    rng = np.random.default_rng(person_seed)
+    hole = cell.scene.hole_poses()[cell.scene.target_hole]
+    times, positions, forces = [], [], []
+    with SimRobot(cell) as robot, SimForceTorqueSensor(cell, rng) as sensor:
+        cell.advance(0.1)
+        gains, limits = KTCGains(), SafetyLimits()
+        ktc = AdmittanceController(gains, limits, robot.period, sensor.T_tool_sensor)
+        if controller == "ktc":
+            ktc.set_load(calibrate_tool_load(robot, sensor, cell))
+            ktc.tare(_raw(sensor), robot.state().tool)
+        person = SimulatedOperator(cell, robot.state().tool, hole, rng, PERSON)
+        writer = None
+        if out is not None:
+            writer = DemonstrationWriter(
+                out,
+                robot="MELFA RV-5AS-D (MuJoCo twin)",
+                controller=controller,
+                gains={"stiffness": gains.stiffness, "accommodation": gains.accommodation},
+                T_tool_sensor=sensor.T_tool_sensor,
+                sensor_frame="ft",
+                T_base_hole=hole,
+                overwrite=True,
+            )
+
+        def record(state: RobotState, wrench: Wrench, commanded: Pose, compensated) -> None:
+            times.append(state.time)
+            positions.append(state.tool.position.copy())
+            forces.append(person.hand_force())
+            if writer is not None:
+                writer.append(
+                    state.time, state.tool, state.joints, wrench.as_array(), compensated, commanded
+                )
+
+        try:
+            if controller == "ktc":
+
+                def on_cycle(state, wrench, step) -> bool:
+                    person.update()
+                    record(state, wrench, step.command, step.wrench)
+                    return person.done
+
+                outcome = run_teaching(robot, sensor, ktc, on_cycle, max_duration)
+                stop = outcome.stop
+            else:
+                stop = Stop.NONE
+                with BackdriveMode(cell):
+                    start = cell.time
+                    while not person.done and cell.time - start < max_duration:
+                        person.update()
+                        cell.advance(robot.period)
+                        state = robot.state()
+                        record(state, sensor.read(), state.tool, np.zeros(6))
+            person.release()
+        finally:
+            if writer is not None:
+                writer.event(cell.time, "stop")
+                writer.close()
+    moving = _first_motion(np.array(positions))
+    return DemonstrationRun(
+        controller,
+        np.array(times)[moving:],
+        np.array(positions)[moving:],
+        np.array(forces)[moving:],
+        person.done,
+        stop.name or "NONE",
+    )
+
+
+def _first_motion(positions: NDArray, threshold: float = 0.001) -> int:
+    """Index of the first sample more than `threshold` [m] from the first."""
+    moved = np.linalg.norm(positions - positions[0], axis=1) > threshold
+    return max(0, int(np.argmax(moved)) - 1) if moved.any() else 0
+
+
+@dataclass(frozen=True)
+class Statistic:
+    """Mean, standard deviation and the values of one measure over the demonstrations."""
+
+    mean: float
+    std: float
+    values: list[float]
+
+    @classmethod
+    def of(cls, values: list[float]) -> Statistic:
+        array = np.asarray(values, dtype=float)
+        return cls(float(array.mean()), float(array.std(ddof=1) if array.size > 1 else 0.0), values)
+
+
+def measures(run: DemonstrationRun) -> dict[str, float]:
+    """Demonstration time [s], jerk norm (RMS of |jerk| [m/s³]), maximum jerk [m/s³] and
+    peak hand force [N] of one run."""
+    magnitude = np.linalg.norm(jerk(run.times, run.positions), axis=1)
+    return {
+        "time_s": run.duration,
+        "jerk_norm": float(np.sqrt(np.mean(magnitude**2))),
+        "max_jerk": float(magnitude.max()),
+        "peak_force_n": float(np.linalg.norm(run.hand_forces, axis=1).max()),
+    }
+
+
+def teaching_experiment(
+    n_demos: int, out_dir: Path, scene_seed: int = 0, progress=None
+) -> dict[str, dict]:
+    """Tables I and II: `n_demos` demonstrations with each controller from the same start
+    pose into the same hole, by simulated people of different seeds. Writes each
+    demonstration (DIR/<controller>_<i>.h5), DIR/results.json, DIR/report.md and
+    DIR/ktc_forces.png; returns the results."""
+    from hrca.jsonfile import write_json
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    results: dict[str, dict] = {}
+    first_ktc: DemonstrationRun | None = None
+    for controller in CONTROLLERS:
+        runs = []
+        for i in range(n_demos):
+            runs.append(teach(controller, scene_seed, 100 + i, out_dir / f"{controller}_{i}.h5"))
+            if progress is not None:
+                progress(controller, i)
+        if controller == "ktc":
+            first_ktc = runs[0]
+        table = [measures(run) for run in runs]
+        results[controller] = {
+            key: vars(Statistic.of([row[key] for row in table])) for key in table[0]
+        }
+        results[controller]["success"] = sum(run.inserted for run in runs)
+    write_json(out_dir / "results.json", {"format": "hrca.experiment.ktc", "version": 1, **results})
+    (out_dir / "report.md").write_text(report(results, n_demos), encoding="utf-8")
+    if first_ktc is not None:
+        plot_forces(first_ktc, out_dir / "ktc_forces.png")
+    return results
+
+
+PAPER = {
+    "time_s": ("17.17 ± 0.76", "24.66 ± 3.25"),
+    "jerk_norm": ("6.71 ± 0.16", "10.55 ± 1.11"),
+    "max_jerk": ("—", "—"),
+    "peak_force_n": ("≈ 12", "> 50"),
+}
+
+
+def report(results: dict[str, dict], n_demos: int) -> str:
+    """The Markdown report of the experiment, beside the paper's figures."""
+    lines = [
+        "# Teaching experiment: KTC against the native teach mode (Tables I and II)",
+        "",
+        f"{n_demos} demonstrations with each controller, by simulated people (hrca.sim.operator),",
+        "in the MuJoCo twin; every figure comes from hrca's models of the arm, its drive-train",
+        "friction (hrca.control.native_teach), the F/T sensor and the person, not from a",
+        "person on a real robot. Jerk: finite differences of the tool trajectory taken three",
+        "times; jerk norm = RMS of its magnitude [m/s³] (the paper's unit is not stated).",
+        "",
+        "| measure | KTC (hrca) | native (hrca) | KTC (paper) | native (paper) |",
+        "|---|---:|---:|---:|---:|",
+    ]
+    for key, (ktc_paper, native_paper) in PAPER.items():
+        ktc, native = results["ktc"][key], results["native"][key]
+        lines.append(
+            f"| {key} | {ktc['mean']:.2f} ± {ktc['std']:.2f} | "
+            f"{native['mean']:.2f} ± {native['std']:.2f} | {ktc_paper} | {native_paper} |"
+        )
+    lines.append(
+        f"| inserted | {results['ktc']['success']}/{n_demos} | "
+        f"{results['native']['success']}/{n_demos} | | |"
+    )
+    return "\n".join(lines) + "\n"
+
+
+def plot_forces(run: DemonstrationRun, path: Path) -> None:
+    """The hand's force on the tool during a KTC demonstration (like the paper's figure)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib import pyplot as plt
+
+    figure, axis = plt.subplots(figsize=(8, 3.5))
+    for k, name in enumerate("xyz"):
+        axis.plot(run.times - run.times[0], run.hand_forces[:, k], label=f"F{name}")
+    axis.plot(run.times - run.times[0], np.linalg.norm(run.hand_forces, axis=1), "k", label="|F|")
+    axis.set_xlabel("time [s]")
+    axis.set_ylabel("hand force [N]")
+    axis.set_title("Hand force during a KTC demonstration (simulated person)")
+    axis.legend(ncol=4, fontsize=8)
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)

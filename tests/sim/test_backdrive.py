@@ -1,0 +1,105 @@
+"""The native teach mode in the twin: friction holds the arm below the breakaway force that
+the model predicts, lets it go above it, and exit() gives the servos back."""
+
+import mujoco
+import numpy as np
+import pytest
+
+from hrca.control.native_teach import NATIVE_TEACH, NativeTeachModel
+from hrca.errors import InvalidInputError
+from hrca.sim.backdrive import BackdriveMode
+
+
+def tool_jacobian(cell) -> np.ndarray:
+    """(6, 6) TCP Jacobian, base frame, linear rows first."""
+    m, d = cell.model, cell.data
+    jacp, jacr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+    mujoco.mj_jacSite(m, d, jacp, jacr, cell.tcp_site)
+    return np.vstack((jacp[:, :6], jacr[:, :6]))
+
+
+def displacement(cell, force, duration: float) -> float:
+    """From home at rest, push with `force` (3,) [N] for `duration` [s]; tool travel [m]."""
+    cell.reset()
+    start = cell.tool_pose().position
+    cell.push(np.asarray(force, dtype=float))
+    cell.advance(duration)
+    return float(np.linalg.norm(cell.tool_pose().position - start))
+
+
+def test_model_needs_more_than_50_newtons_at_the_tool_in_the_home_pose(cell):
+    jacobian = tool_jacobian(cell)
+    for direction in np.eye(3):
+        breakaway = NATIVE_TEACH.breakaway_force(jacobian, direction)
+        assert breakaway > 50.0
+        assert NATIVE_TEACH.translation_force(jacobian, direction) >= breakaway
+    assert NATIVE_TEACH.armature == pytest.approx(
+        np.square(NATIVE_TEACH.gear_ratio) * NATIVE_TEACH.rotor_inertia
+    )
+
+
+def test_model_rejects_bad_input(cell):
+    with pytest.raises(InvalidInputError):
+        NativeTeachModel(coulomb=(1.0, 2.0))
+    with pytest.raises(InvalidInputError):
+        NativeTeachModel(viscous=(-1.0, 0, 0, 0, 0, 0))
+    with pytest.raises(InvalidInputError):
+        NATIVE_TEACH.breakaway_force(np.eye(5), [1.0, 0.0, 0.0])
+    with pytest.raises(InvalidInputError):
+        NATIVE_TEACH.breakaway_force(tool_jacobian(cell), [0.0, 0.0, 0.0])
+
+
+def test_a_push_below_breakaway_leaves_the_tool_still_and_one_above_moves_it(cell):
+    with BackdriveMode(cell):
+        assert displacement(cell, [30.0, 0.0, 0.0], 1.0) < 0.001
+        assert displacement(cell, [90.0, 0.0, 0.0], 0.5) > 0.01
+
+
+@pytest.mark.parametrize("direction", [(1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, -1.0)])
+def test_predicted_breakaway_force_matches_the_simulated_one(cell, direction):
+    direction = np.array(direction)
+    predicted = NATIVE_TEACH.breakaway_force(tool_jacobian(cell), direction)
+    low, high = 0.5 * predicted, 1.5 * predicted
+    with BackdriveMode(cell):
+        assert displacement(cell, low * direction, 0.3) < 0.001
+        assert displacement(cell, high * direction, 0.3) > 0.002
+        for _ in range(6):  # bisect to ~1.5 % of the prediction
+            middle = 0.5 * (low + high)
+            if displacement(cell, middle * direction, 0.3) > 0.002:
+                high = middle
+            else:
+                low = middle
+    assert 0.5 * (low + high) == pytest.approx(predicted, rel=0.2)
+
+
+def test_exit_restores_the_servos_holding_where_the_arm_is(cell):
+    model = cell.model
+    before = {
+        name: getattr(model, name).copy()
+        for name in (
+            "actuator_gainprm",
+            "actuator_biasprm",
+            "dof_frictionloss",
+            "dof_damping",
+            "dof_armature",
+            "dof_solref",
+            "dof_solimp",
+        )
+    }
+    mode = BackdriveMode(cell)
+    mode.enter()
+    assert mode.active
+    assert np.all(model.actuator_gainprm[:6, 0] == 0.0)
+    assert model.dof_frictionloss[:6] == pytest.approx(NATIVE_TEACH.coulomb)
+    cell.push([90.0, 0.0, 0.0])
+    cell.advance(0.2)
+    cell.push(np.zeros(3))
+    cell.advance(0.5)
+    mode.exit()
+    assert not mode.active
+    for name, value in before.items():
+        assert np.array_equal(getattr(model, name), value), name
+    held = cell.tool_pose().position
+    cell.push([20.0, 0.0, 0.0])
+    cell.advance(0.5)
+    assert np.linalg.norm(cell.tool_pose().position - held) < 0.001
