@@ -3,8 +3,7 @@
 import numpy as np
 import pytest
 
-from conftest import move
-from hrca.control.motion import straight_line
+from hrca.control.motion import move_to, straight_line
 from hrca.geometry import Pose
 from hrca.hardware.interfaces import RobotMode
 from hrca.sim.cell import SimCell
@@ -22,7 +21,7 @@ def descend(seed: int, lateral: float, direction: float = 0.0):
     offset = Pose(lateral * np.array([np.cos(direction), np.sin(direction), 0.0]))
     with SimRobot(cell) as robot:
         above = cell.hole_tool_pose(hole, height=0.02) @ offset
-        move(robot, above, settle=0.1)
+        move_to(robot, above, settle=0.1)
         robot.set_mode(RobotMode.STIFFNESS, STIFFNESS)
         below = cell.hole_tool_pose(hole, height=-0.015) @ offset
         for pose in straight_line(above, below, 0.01, robot.period):

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from conftest import move
+from hrca.control.motion import move_to
 from hrca.errors import InvalidInputError, UnreachablePoseError
 from hrca.geometry import Pose, quat_exp, quat_multiply
 from hrca.hardware.interfaces import RobotMode
@@ -31,7 +31,7 @@ def follow(robot, poses, accepted):
 )
 def test_commanded_poses_are_reached_at_rest(robot, position, tilt):
     goal = Pose(position, quat_multiply(quat_exp(0.5 * np.array(tilt)), DOWN))
-    state = move(robot, goal)
+    state = move_to(robot, goal)
     distance, angle = state.tool.distance(goal)
     assert distance <= 1e-4
     assert np.degrees(angle) <= 0.05

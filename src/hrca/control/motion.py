@@ -1,4 +1,5 @@
-"""Straight-line tool motions: poses every control period from one pose to another."""
+"""Straight-line tool motions: poses every control period from one pose to another, and
+moving a robot along them."""
 
 from __future__ import annotations
 
@@ -6,6 +7,7 @@ import numpy as np
 
 from hrca.dmp.synthetic import smoothstep
 from hrca.geometry import Pose, quat_slerp
+from hrca.hardware.interfaces import Robot, RobotState
 from hrca.validation import positive_float
 
 
@@ -23,3 +25,14 @@ def straight_line(start: Pose, goal: Pose, speed: float, period: float) -> list[
     positions = start.position + s[:, None] * (goal.position - start.position)
     quaternions = quat_slerp(start.quaternion, goal.quaternion, s)
     return [Pose(p, q) for p, q in zip(positions, quaternions, strict=True)]
+
+
+def move_to(robot: Robot, goal: Pose, speed: float = 0.25, settle: float = 0.3) -> RobotState:
+    """Command `robot` along `straight_line` to `goal` at about `speed` [m/s], then hold the
+    goal for `settle` [s] (whole control cycles); returns the last state."""
+    state = robot.state()
+    for pose in straight_line(state.tool, goal, speed, robot.period):
+        state = robot.command(pose)
+    for _ in range(round(settle / robot.period)):
+        state = robot.command(goal)
+    return state

@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 
 from hrca.control.admittance import AdmittanceController, KTCGains, SafetyLimits, Stop
 from hrca.control.gravity import estimate_tool_load
-from hrca.control.motion import straight_line
+from hrca.control.motion import move_to
 from hrca.control.teaching import run_teaching
 from hrca.errors import HrcaError
 from hrca.geometry import Pose, quat_exp, quat_multiply
@@ -68,27 +68,17 @@ def calibrate_tool_load(robot: SimRobot, sensor: SimForceTorqueSensor, cell: Sim
     orientations, wrenches = [], []
     for tilt in CALIBRATION_TILTS:
         goal = Pose(start.position, quat_multiply(quat_exp(0.5 * np.array(tilt)), start.quaternion))
-        for pose in straight_line(robot.state().tool, goal, 0.2, robot.period):
-            robot.command(pose)
-        for _ in range(60):
-            robot.command(goal)
+        move_to(robot, goal, speed=0.2, settle=60 * robot.period)
         cell.advance(0.05)
         readings = []
         for _ in range(50):
             cell.step()
-            readings.append(_raw(sensor))
+            readings.append(sensor.read().as_array())
         orientations.append((cell.T_base_sensor()).quaternion)
         wrenches.append(np.mean(readings, axis=0))
-    for pose in straight_line(robot.state().tool, start, 0.2, robot.period):
-        robot.command(pose)
-    for _ in range(60):
-        robot.command(start)
+    move_to(robot, start, speed=0.2, settle=60 * robot.period)
     load, _ = estimate_tool_load(np.array(orientations), np.array(wrenches))
     return load
-
-
-def _raw(sensor: SimForceTorqueSensor) -> NDArray:
-    return sensor.read().as_array()
 
 
 def teach(
@@ -112,7 +102,7 @@ def teach(
         ktc = AdmittanceController(gains, limits, robot.period, sensor.T_tool_sensor)
         if controller == "ktc":
             ktc.set_load(calibrate_tool_load(robot, sensor, cell))
-            ktc.tare(_raw(sensor), robot.state().tool)
+            ktc.tare(sensor.read().as_array(), robot.state().tool)
         person = SimulatedOperator(cell, robot.state().tool, hole, rng, PERSON)
         writer = None
         if out is not None:
