@@ -61,9 +61,10 @@ def jerk(times: NDArray, positions: NDArray) -> NDArray:
     return derivative
 
 
-def calibrate_tool_load(robot: SimRobot, sensor: SimForceTorqueSensor, cell: SimCell):
+def calibrate_tool_load(robot: SimRobot, sensor: SimForceTorqueSensor):
     """Hold the tool still in a few orientations, read the sensor, and estimate its weight
     (`estimate_tool_load`); returns to the start pose."""
+    cell = robot.cell
     start = robot.state().tool
     orientations, wrenches = [], []
     for tilt in CALIBRATION_TILTS:
@@ -101,7 +102,7 @@ def teach(
         gains, limits = KTCGains(), SafetyLimits()
         ktc = AdmittanceController(gains, limits, robot.period, sensor.T_tool_sensor)
         if controller == "ktc":
-            ktc.set_load(calibrate_tool_load(robot, sensor, cell))
+            ktc.set_load(calibrate_tool_load(robot, sensor))
             ktc.tare(sensor.read().as_array(), robot.state().tool)
         person = SimulatedOperator(cell, robot.state().tool, hole, rng, PERSON)
         writer = None
