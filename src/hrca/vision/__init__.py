@@ -1,0 +1,1 @@
+"""Hole localisation: datasets, Mask R-CNN, depth → hole poses."""
