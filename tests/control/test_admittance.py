@@ -190,6 +190,18 @@ def test_taring_blends_in_without_a_jump():
     assert np.abs(np.diff(forces)).max() < 0.05  # no jump: at most 1.7 % of the bias per step
 
 
+def test_a_tare_survives_reset():
+    """Teaching tares at rest, then `run_teaching` resets the controller at the start pose:
+    the bias must still be subtracted (else the person fights the sensor's bias)."""
+    c = controller(KTCGains(**NO_FILTER))
+    bias = np.array([-1.5, -4.0, 1.2, 0.03, -0.02, 0.01])
+    c.tare(bias, START)
+    c.reset(START)
+    result = run(c, bias, 5)
+    assert np.abs(result.wrench).max() < 1e-12
+    assert result.command.distance(START)[0] < 1e-12
+
+
 def test_low_pass_and_deadband_quiet_sensor_noise():
     rng = np.random.default_rng(0)
     c = controller(KTCGains())

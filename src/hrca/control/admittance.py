@@ -212,12 +212,15 @@ class AdmittanceController:
         self._load = np.concatenate(([self.load.mass], self.load.centre_of_mass))
 
     def reset(self, T_base_tool: Pose) -> None:
-        """Start from the measured pose, at rest, with no push, and clear any stop."""
+        """Start from the measured pose, at rest, with no push, and clear any stop; the tare
+        is kept (fully blended in)."""
         pose = T_base_tool.as_array()
+        bias = self._state[26:32].copy()
         self._state[:] = 0.0
         self._state[0:7] = pose
         self._state[7:14] = pose
-        self._state[20:26] = self._state[26:32]
+        self._state[20:26] = bias
+        self._state[26:32] = bias
         self._stopped = Stop.NONE
 
     @property
