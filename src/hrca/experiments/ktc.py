@@ -30,7 +30,7 @@ from hrca.sim.robot import SimRobot
 
 CONTROLLERS = ("ktc", "native")
 #: The simulated worker; turning pushes stay within the F/T sensor's ±4 N·m range.
-PERSON = OperatorParams(max_torque=2.5, align_position=0.0005, align_dwell=0.3, insert_speed=0.01)
+PERSON = OperatorParams(max_torque=2.5, align_position=0.0005, align_dwell=0.3)
 #: Tilts of the tool (rotation vectors [rad], base frame) for the tool-load calibration.
 CALIBRATION_TILTS = ((0.0, 0.0, 0.0), (0.6, 0.0, 0.0), (0.0, 0.6, 0.0), (-0.5, 0.0, 0.4))
 

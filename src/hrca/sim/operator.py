@@ -1,9 +1,10 @@
 """A simulated person's hand on the tool: the stand-in for the worker in every teaching run.
 
 The person means to move the bolt along an intended path: reach from the start pose to
-`approach_height` above the target hole with the bolt on the hole's axis, align there, then
-insert straight down along the axis to `insert_depth`. Each segment follows a minimum-jerk
-profile whose duration comes from its length and a comfortable speed. The point on that path
+`approach_height` above the target hole with the bolt on the hole's axis, align there,
+descend along the axis to `contact_height` above the opening, then insert slowly (as people
+do just before contact) to `insert_depth`. Each segment follows a minimum-jerk profile whose
+duration comes from its length and a comfortable speed. The point on that path
 the person is aiming at now is the *intention* (a virtual trajectory, as in the
 equilibrium-point account of reaching).
 
@@ -45,7 +46,7 @@ from hrca.geometry import (
 from hrca.sim.cell import SimCell
 from hrca.validation import positive_float
 
-PHASES = ("reach", "align", "insert", "done")
+PHASES = ("reach", "align", "descend", "insert", "done")
 _Z = np.array([0.0, 0.0, 1.0])
 
 
@@ -53,9 +54,10 @@ _Z = np.array([0.0, 0.0, 1.0])
 class OperatorParams:
     """How the simulated person moves and pushes (SI units; ranges are drawn per person).
 
-    approach_height, insert_depth : [m]
-        Bolt tip above the hole's opening when aligning, and below it at the end.
-    reach_speed, insert_speed, turn_speed : [m/s], [m/s], [rad/s]
+    approach_height, contact_height, insert_depth : [m]
+        Bolt tip above the hole's opening when aligning and where the careful entry starts,
+        and below the opening at the end.
+    reach_speed, descend_speed, insert_speed, turn_speed : [m/s], [m/s], [m/s], [rad/s]
         Comfortable mean speeds that set each segment's duration.
     stiffness, damping : [N/m], [N·s/m]
         The hand's translational impedance.
@@ -85,9 +87,11 @@ class OperatorParams:
     """
 
     approach_height: float = 0.04
+    contact_height: float = 0.003
     insert_depth: float = 0.015
     reach_speed: float = 0.12
-    insert_speed: float = 0.015
+    descend_speed: float = 0.015
+    insert_speed: float = 0.004
     turn_speed: float = 0.5
     stiffness: float = 1000.0
     damping: float = 100.0
@@ -217,10 +221,12 @@ class SimulatedOperator:
             _align(quat_rotate(start.quaternion, [0.0, 0.0, 1.0]), -axis), start.quaternion
         )
         above = Pose(T_base_hole.position + p.approach_height * axis, q_goal)
+        entry = Pose(T_base_hole.position + p.contact_height * axis, q_goal)
         bottom = Pose(T_base_hole.position - p.insert_depth * axis, q_goal)
         self._segments = {
             "reach": _Segment(start, above, p.reach_speed, p.turn_speed),
-            "insert": _Segment(above, bottom, p.insert_speed, p.turn_speed),
+            "descend": _Segment(above, entry, p.descend_speed, p.turn_speed),
+            "insert": _Segment(entry, bottom, p.insert_speed, p.turn_speed),
         }
         self.phase = "reach"
         self._progress = 0.0  # time along the current segment [s]
@@ -280,7 +286,7 @@ class SimulatedOperator:
         )
         held_back = np.clip(2.0 * lags - 1.0, 0.0, 1.0)  # 0 below half the lag, 1 at it
         gate = 1.0 - float(held_back.max())
-        if self.phase in ("reach", "insert"):
+        if self.phase in self._segments:
             segment = self._segments[self.phase]
             self._progress = min(self._progress + gate * dt, segment.duration)
             self.intention, velocity, angular = segment.at(self._progress)
@@ -352,9 +358,11 @@ class SimulatedOperator:
                 if self._aligned_since is None:
                     self._aligned_since = now
                 if now - self._aligned_since >= p.align_dwell:
-                    self.phase, self._progress = "insert", 0.0
+                    self.phase, self._progress = "descend", 0.0
             else:
                 self._aligned_since = None
+        elif self.phase == "descend":
+            self.phase, self._progress = "insert", 0.0
         elif self.phase == "insert":
             goal = self._segments["insert"].goal
             if np.linalg.norm(seen.position - goal.position) <= p.done_tolerance:

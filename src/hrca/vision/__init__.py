@@ -1,1 +1,2 @@
-"""Hole localisation: datasets, Mask R-CNN, depth → hole poses."""
+"""Hole localisation: synthetic and labelme datasets, the Mask R-CNN hole detector, and the
+3-D hole poses from masks and depth."""
