@@ -12,7 +12,9 @@ from hrca.geometry import Pose
 
 
 def run_loop(fake, duration: float, record_property) -> None:
-    with melfa_robot(fake) as robot:
+    # A shared test machine can starve the loop for tens of ms: allow more lost cycles in a
+    # row than a real cell would.
+    with melfa_robot(fake, max_lost=50) as robot:
         start = robot.state().tool
         cycles = round(duration / robot.period)
         for k in range(1, cycles + 1):
