@@ -32,7 +32,9 @@ def wait_for(condition, timeout: float = 2.0) -> bool:
 
 
 def melfa_robot(fake: FakeMelfa, **options) -> MelfaRobot:
-    """A MelfaRobot on the fake's port."""
+    """A MelfaRobot on the fake's port; unless told otherwise it waits 50 ms for a reply, so
+    that a starved test machine does not turn slow replies into lost ones."""
+    options.setdefault("reply_timeout", 0.05)
     return MelfaRobot("127.0.0.1", JOINT_LIMITS, port=fake.port, **options)
 
 

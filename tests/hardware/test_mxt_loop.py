@@ -12,9 +12,9 @@ from hrca.geometry import Pose
 
 
 def run_loop(fake, duration: float, record_property) -> None:
-    # A shared test machine can starve the loop for tens of ms: allow more lost cycles in a
-    # row than a real cell would.
-    with melfa_robot(fake, max_lost=50) as robot:
+    # The real reply timeout (two periods); a shared test machine can starve the loop for
+    # tens of ms, so more lost cycles in a row are allowed than a real cell would.
+    with melfa_robot(fake, max_lost=50, reply_timeout=None) as robot:
         start = robot.state().tool
         cycles = round(duration / robot.period)
         for k in range(1, cycles + 1):
