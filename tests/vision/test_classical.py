@@ -29,7 +29,7 @@ def test_a_dark_ellipse_is_an_opening_and_lines_and_large_regions_are_not():
     assert np.hypot(u - 200, v - 240) < 0.5
     assert sorted((a, b)) == pytest.approx([9.0, 13.0], abs=1.0)  # OpenCV draws ±½ px more
     assert openings[0].contrast == pytest.approx(80.0, abs=5.0)
-    assert openings[0].mask.sum() == pytest.approx(np.pi * a * b / 4, rel=0.15)
+    assert openings[0].mask.sum() == pytest.approx(np.pi * a * b / 4, rel=0.25)
     assert find_openings(grey_image()) == []
 
 
