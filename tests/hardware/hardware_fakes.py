@@ -17,7 +17,9 @@ from collections import deque
 
 import numpy as np
 
+from hrca.geometry import Pose
 from hrca.hardware.melfa import MelfaRobot
+from hrca.hardware.netft import NetFTSensor
 
 #: Joint limits of the fake arm (6, 2) [rad].
 JOINT_LIMITS = np.array([[-4.0, 4.0]] * 6)
@@ -218,7 +220,7 @@ class FakeNetFT:
     records of `wrench` (6,) [N, N·m] less its bias at `rate` [Hz] to whoever asked.
 
     Fault knobs for the next records: `inject(kind, n)` with "drop", "duplicate", "reorder",
-    "short"; `status` is sent as is.
+    "short"; `status` is sent as is; `paused` holds the stream back.
     """
 
     def __init__(
@@ -230,6 +232,7 @@ class FakeNetFT:
         self.wrench = np.zeros(6)
         self.bias = np.zeros(6)
         self.status = 0
+        self.paused = False
         self.requests: list[tuple[int, int, int]] = []
         self.faults: deque[str] = deque()
         self.sent = 0
@@ -258,6 +261,20 @@ class FakeNetFT:
     def __exit__(self, *args):
         self.stop()
 
+    def sensor(self, **options):
+        """A NetFTSensor on the fake's port, identity sensor frame, ±200 N, ±4 N·m."""
+        return NetFTSensor(
+            "127.0.0.1",
+            self.cpf,
+            self.cpt,
+            self.rate,
+            options.pop("T_tool_sensor", Pose()),
+            options.pop("force_range", 200.0),
+            options.pop("torque_range", 4.0),
+            port=self.port,
+            **options,
+        )
+
     def streaming(self) -> bool:
         return self._client is not None
 
@@ -271,7 +288,8 @@ class FakeNetFT:
                     data, address = self.sock.recvfrom(64)
                     self._request(data, address)
                 continue
-            self._send_record()
+            if not self.paused:
+                self._send_record()
             next_sample += 1.0 / self.rate
             if next_sample < time.monotonic() - 0.1:
                 next_sample = time.monotonic()
