@@ -6,14 +6,22 @@ Contact settings follow what keeps a pushed peg stable here (DESIGN.md, simulati
 1 ms steps, implicitfast, Newton, elliptic cones, solref 0.004 1, solimp 0.95 0.99 0.001.
 Each hole is a ring of 24 boxes; the bolt has a chamfered tip; the bolt is part of the gripper
 body (welded), since friction grasps creep.
+
+Off by default, a flat calibration plate (`BoardPlate`) can stand in the cell for camera
+calibration: a textured, visual-only rectangle whose image `paint_board` writes into the
+compiled model before a renderer is made (MuJoCo uploads textures when it creates one).
 """
 
 from __future__ import annotations
 
 import itertools
+from dataclasses import dataclass
 
+import mujoco
 import numpy as np
+from numpy.typing import NDArray
 
+from hrca.errors import InvalidInputError
 from hrca.geometry import Pose
 from hrca.sim.arm import ToolGeometry, actuators_xml, arm_xml, chamfered_peg_tip
 from hrca.sim.scene import BarGeometry, Scene
@@ -123,9 +131,83 @@ def _frame(pose: Pose) -> str:
     return f'pos="{_vector(pose.position)}" quat="{_vector(pose.quaternion)}"'
 
 
-def cell_xml(scene: Scene, tool: ToolGeometry | None = None) -> str:
-    """The MJCF text of the cell for `scene`."""
+#: Name of the calibration plate's texture (and of its body, geom and material).
+BOARD_NAME = "calibration_board"
+
+
+@dataclass(frozen=True)
+class BoardPlate:
+    """A calibration plate in the cell: a visual-only rectangle (MuJoCo plane geom) whose
+    texture `paint_board` fills.
+
+    Attributes
+    ----------
+    T_base_plate : Pose
+        Centre of the plate's face; z out of the face (towards the viewer), x and y along
+        its sides.
+    size : (float, float)
+        Side lengths [m] along the plate's x and y.
+    texture_px : (int, int)
+        Width and height of the texture [px]: its column 0 lies at the plate's −x edge and
+        its row 0 at the plate's +y edge (an image seen from the front, as printed).
+    """
+
+    T_base_plate: Pose
+    size: tuple[float, float]
+    texture_px: tuple[int, int]
+
+
+def paint_board(model: mujoco.MjModel, image: NDArray) -> None:
+    """Write `image` ((H, W) grey or (H, W, 3) RGB, uint8, of the plate's texture_px) into the
+    plate's texture in the compiled `model` (built with a `BoardPlate`); renderers made
+    afterwards show it.
+
+    Raises
+    ------
+    InvalidInputError
+        If the model has no plate or the image is not of its texture's size.
+    """
+    texture = next((t for t in range(model.ntex) if model.texture(t).name == BOARD_NAME), None)
+    if texture is None:
+        raise InvalidInputError("the model has no calibration plate (cell_xml(board=...))")
+    shape = (int(model.tex_height[texture]), int(model.tex_width[texture]))
+    channels = int(model.tex_nchannel[texture])
+    image = np.asarray(image)
+    if image.dtype != np.uint8 or image.shape[:2] != shape or image.ndim not in (2, 3):
+        raise InvalidInputError(
+            f"the plate's image must be uint8 of {shape[0]} × {shape[1]} px, got {image.dtype} "
+            f"{image.shape}"
+        )
+    rgb = np.broadcast_to(image.reshape(*shape, -1), (*shape, channels))
+    start = int(model.tex_adr[texture])
+    model.tex_data[start : start + rgb.size] = rgb.ravel()
+
+
+def _board_xml(board: BoardPlate | None) -> tuple[str, str]:
+    """(asset, body) MJCF of the calibration plate; empty without one."""
+    if board is None:
+        return "", ""
+    width, height = board.texture_px
+    asset = (
+        f'\n    <texture name="{BOARD_NAME}" type="2d" builtin="flat" width="{width}" '
+        f'height="{height}" rgb1="1 1 1"/>'
+        f'\n    <material name="{BOARD_NAME}" texture="{BOARD_NAME}" texrepeat="1 1"/>'
+    )
+    half = _vector(np.asarray(board.size) / 2)
+    body = (
+        f'\n    <body name="{BOARD_NAME}" {_frame(board.T_base_plate)}><geom name="{BOARD_NAME}" '
+        f'type="plane" size="{half} 0.001" material="{BOARD_NAME}"/></body>'
+    )
+    return asset, body
+
+
+def cell_xml(
+    scene: Scene, tool: ToolGeometry | None = None, board: BoardPlate | None = None
+) -> str:
+    """The MJCF text of the cell for `scene` (with a calibration plate where `board` is
+    given; without one, the model is the same as ever)."""
     tool = tool or ToolGeometry()
+    board_asset, board_body = _board_xml(board)
     look = scene.appearance
     fovy = np.degrees(2 * np.arctan(IMAGE_HEIGHT / 2 / FOCAL_PX))
     fixture = "\n".join(fixture_geoms(scene))
@@ -164,7 +246,7 @@ def cell_xml(scene: Scene, tool: ToolGeometry | None = None) -> str:
     <texture name="table" type="2d" builtin="checker" width="256" height="256"
              rgb1="{_vector(look.table_rgb1)}" rgb2="{_vector(look.table_rgb2)}"/>
     <material name="table" texture="table" texrepeat="8 8"/>
-    <mesh name="peg_tip" vertex="{chamfered_peg_tip(tool)}"/>
+    <mesh name="peg_tip" vertex="{chamfered_peg_tip(tool)}"/>{board_asset}
   </asset>
   <worldbody>
     <light name="main" pos="{_vector(look.light_position)}" dir="0 0.2 -1"
@@ -178,7 +260,7 @@ def cell_xml(scene: Scene, tool: ToolGeometry | None = None) -> str:
     </body>
     <body name="bar" {_frame(scene.T_base_bar)}>
       {bar}
-    </body>
+    </body>{board_body}
     <body name="target" mocap="true"><site name="target" size="0.004" rgba="0 1 0 0.3"/></body>
     {arm_xml(tool)}
   </worldbody>
