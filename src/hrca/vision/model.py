@@ -1,0 +1,322 @@
+"""The hole detector: torchvision Mask R-CNN, the paper's ResNet-50-FPN and a light
+MobileNetV3-Large-FPN for CPUs; checkpoints as safetensors with a JSON sidecar; inference
+from an RGB frame to hole masks.
+
+Both are built with ``weights=None, weights_backbone=None``: nothing downloads. Training
+starts from scratch or from a local weights file (`load_init`, e.g. COCO weights for the
+R50: the paper's transfer learning).
+
+The light model (``mobilenet_v3_fpn``): MobileNetV3-Large features at strides 8, 16 and 32
+(40, 112 and 960 channels) into a 128-channel FPN with a max-pool level on top; anchors of
+12–20 px at stride 8 (holes are ~10–25 px across at 0.4–0.6 m), a 256-wide box head and a
+two-layer 128-channel mask head. Images are not resized for a 640 × 480 frame (min_size 480,
+max_size 640); training crops are taken at their own scale.
+
+A checkpoint is two files: ``NAME.safetensors`` (the state dict; float16 or float32) and
+``NAME.json`` (``{"format": "hrca.vision.model", "version": 1, "config": {...},
+"training": {...}}``, `ModelConfig` and what made the weights).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+import torch
+import torchvision
+from numpy.typing import NDArray
+from safetensors import SafetensorError
+from safetensors.torch import load_file, save_file
+from torchvision.models.detection import MaskRCNN
+from torchvision.models.detection.anchor_utils import AnchorGenerator
+from torchvision.models.detection.backbone_utils import BackboneWithFPN
+from torchvision.models.detection.faster_rcnn import FastRCNNPredictor, TwoMLPHead
+from torchvision.models.detection.mask_rcnn import MaskRCNNHeads, MaskRCNNPredictor
+from torchvision.ops import MultiScaleRoIAlign
+
+from hrca.errors import FileFormatError, InvalidInputError
+from hrca.jsonfile import read_json, write_json
+
+log = logging.getLogger(__name__)
+
+MODEL_FORMAT, MODEL_VERSION = "hrca.vision.model", 1
+ARCHITECTURES = ("mobilenet_v3_fpn", "resnet50_fpn")
+#: The shipped light model (weights; the sidecar has the same stem and .json).
+SHIPPED_MODEL = Path(__file__).parent / "assets" / "holes_mobilenet_v3.safetensors"
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """Architecture of a hole detector (stored in the checkpoint's JSON sidecar).
+
+    Attributes
+    ----------
+    architecture : str
+        "mobilenet_v3_fpn" (light) or "resnet50_fpn" (the paper's).
+    min_size, max_size : int
+        torchvision's test-time resize [px]: the shorter side to min_size unless the longer
+        exceeds max_size (480 / 640 leaves a 640 × 480 frame as it is).
+    fpn_channels : int
+        FPN width (light model; the R50 keeps torchvision's 256).
+    anchor_sizes : tuple of tuple of int
+        Anchor sizes [px] per feature level (4 levels light, 5 for the R50).
+    aspect_ratios : tuple of float
+        Anchor height / width ratios (every level).
+    box_representation : int
+        Width of the box head's two fully connected layers (light model).
+    mask_channels, mask_layers : int
+        Width and depth of the mask head's convolutions (light model).
+    box_samples : int
+        RoIs sampled per training image for the box head (a quarter positive at most).
+    detections_per_image : int
+        At most this many detections per image.
+    min_score : float
+        Detections below this score are dropped inside the model (the caller thresholds
+        higher).
+    """
+
+    architecture: str = "mobilenet_v3_fpn"
+    min_size: int = 480
+    max_size: int = 640
+    fpn_channels: int = 128
+    anchor_sizes: tuple[tuple[int, ...], ...] = ((12, 20), (32, 48), (72, 108), (160, 240))
+    aspect_ratios: tuple[float, ...] = (0.5, 1.0, 2.0)
+    box_representation: int = 256
+    mask_channels: int = 128
+    mask_layers: int = 2
+    box_samples: int = 64
+    detections_per_image: int = 20
+    min_score: float = 0.05
+
+    def __post_init__(self) -> None:
+        if self.architecture not in ARCHITECTURES:
+            raise InvalidInputError(
+                f"architecture must be one of {list(ARCHITECTURES)}, got {self.architecture!r}"
+            )
+        levels = 4 if self.architecture == "mobilenet_v3_fpn" else 5
+        sizes = tuple(tuple(int(s) for s in level) for level in self.anchor_sizes)
+        if len(sizes) != levels or len({len(level) for level in sizes}) != 1:
+            raise InvalidInputError(
+                f"{self.architecture} needs {levels} levels of anchor sizes with the same "
+                f"count each, got {self.anchor_sizes}"
+            )
+        object.__setattr__(self, "anchor_sizes", sizes)
+        object.__setattr__(self, "aspect_ratios", tuple(float(a) for a in self.aspect_ratios))
+
+    @classmethod
+    def resnet50(cls) -> ModelConfig:
+        """The paper's ResNet-50-FPN, with anchors halved for small holes (16–256 px)."""
+        return cls(
+            architecture="resnet50_fpn",
+            anchor_sizes=((16,), (32,), (64,), (128,), (256,)),
+            aspect_ratios=(0.5, 1.0, 2.0),
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form."""
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, document: dict[str, Any]) -> ModelConfig:
+        """Inverse of `to_dict`; raises InvalidInputError or TypeError on bad content."""
+        return cls(**document)
+
+
+def build_model(config: ModelConfig | None = None) -> MaskRCNN:
+    """A randomly initialised two-class (background, hole) Mask R-CNN for `config`."""
+    config = config or ModelConfig()
+    anchors = AnchorGenerator(
+        config.anchor_sizes, (config.aspect_ratios,) * len(config.anchor_sizes)
+    )
+    common = {
+        "min_size": config.min_size,
+        "max_size": config.max_size,
+        "rpn_anchor_generator": anchors,
+        "box_detections_per_img": config.detections_per_image,
+        "box_score_thresh": config.min_score,
+        "box_batch_size_per_image": config.box_samples,
+        "_skip_resize": True,  # training crops keep their scale
+    }
+    if config.architecture == "resnet50_fpn":
+        return torchvision.models.detection.maskrcnn_resnet50_fpn(
+            weights=None, weights_backbone=None, num_classes=2, **common
+        )
+    channels = config.fpn_channels
+    features = torchvision.models.mobilenet_v3_large(weights=None).features
+    backbone = BackboneWithFPN(features, {"6": "0", "12": "1", "16": "2"}, [40, 112, 960], channels)
+    levels = ["0", "1", "2"]
+    return MaskRCNN(
+        backbone,
+        num_classes=None,
+        rpn_pre_nms_top_n_train=1000,
+        rpn_post_nms_top_n_train=500,
+        rpn_pre_nms_top_n_test=300,
+        rpn_post_nms_top_n_test=100,
+        rpn_batch_size_per_image=128,
+        box_roi_pool=MultiScaleRoIAlign(levels, 7, 2),
+        box_head=TwoMLPHead(channels * 49, config.box_representation),
+        box_predictor=FastRCNNPredictor(config.box_representation, 2),
+        mask_roi_pool=MultiScaleRoIAlign(levels, 14, 2),
+        mask_head=MaskRCNNHeads(channels, [config.mask_channels] * config.mask_layers, 1),
+        mask_predictor=MaskRCNNPredictor(config.mask_channels, config.mask_channels, 2),
+        **common,
+    )
+
+
+def parameter_count(model: torch.nn.Module) -> int:
+    """Number of parameters."""
+    return sum(p.numel() for p in model.parameters())
+
+
+def save_model(
+    path: str | os.PathLike,
+    model: torch.nn.Module,
+    config: ModelConfig,
+    training: dict[str, Any] | None = None,
+    half: bool = False,
+) -> Path:
+    """Write the weights to `path` (.safetensors; float16 where `half`) and the sidecar
+    beside it (same stem, .json); returns the weights' path."""
+    path = Path(path).with_suffix(".safetensors")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    state = {}
+    for name, tensor in model.state_dict().items():
+        tensor = tensor.detach().to("cpu").contiguous()
+        if half and tensor.is_floating_point():
+            tensor = tensor.half()
+        state[name] = tensor.clone()
+    temporary = path.with_name(f".{path.name}.tmp")
+    save_file(state, str(temporary), metadata={"format": MODEL_FORMAT})
+    os.replace(temporary, path)
+    document = {
+        "format": MODEL_FORMAT,
+        "version": MODEL_VERSION,
+        "weights": path.name,
+        "config": config.to_dict(),
+        "training": training or {},
+    }
+    write_json(path.with_suffix(".json"), document)
+    return path
+
+
+@dataclass(frozen=True, eq=False)
+class LoadedModel:
+    """A detector read from a checkpoint: the model (eval mode), its config and the
+    sidecar's training record."""
+
+    model: MaskRCNN
+    config: ModelConfig
+    training: dict[str, Any] = field(default_factory=dict)
+
+
+def load_model(path: str | os.PathLike) -> LoadedModel:
+    """Read a checkpoint written by `save_model` (weights path; the sidecar beside it).
+
+    Raises
+    ------
+    FileNotFoundError
+        If a file is missing.
+    FileFormatError
+        If the sidecar or the weights are not a hole detector of this format.
+    """
+    path = Path(path).with_suffix(".safetensors")
+    sidecar = path.with_suffix(".json")
+    document = read_json(sidecar, MODEL_FORMAT, {MODEL_VERSION})
+    try:
+        config = ModelConfig.from_dict(document["config"])
+    except (KeyError, TypeError, InvalidInputError) as error:
+        raise FileFormatError(f"{sidecar}: bad model config: {error}") from error
+    if not path.is_file():
+        raise FileNotFoundError(f"no weights file {path} beside {sidecar}")
+    model = build_model(config)
+    try:
+        state = load_file(str(path))
+    except (SafetensorError, OSError) as error:
+        raise FileFormatError(f"{path} is not a safetensors file: {error}") from error
+    reference = model.state_dict()
+    if set(state) != set(reference):
+        missing = sorted(set(reference) - set(state))[:5]
+        unexpected = sorted(set(state) - set(reference))[:5]
+        raise FileFormatError(
+            f"{path} does not fit {config.architecture}: missing {missing}, unexpected {unexpected}"
+        )
+    for name, tensor in state.items():
+        if tensor.shape != reference[name].shape:
+            raise FileFormatError(
+                f"{path}: {name} has shape {tuple(tensor.shape)}, the model needs "
+                f"{tuple(reference[name].shape)}"
+            )
+    model.load_state_dict({k: v.to(reference[k].dtype) for k, v in state.items()})
+    model.eval()
+    return LoadedModel(model, config, dict(document.get("training", {})))
+
+
+def load_init(model: torch.nn.Module, path: str | os.PathLike) -> int:
+    """Copy the tensors of a local weights file (safetensors, or a PyTorch state dict read
+    with ``weights_only=True``) into `model` where name and shape match (e.g. COCO weights
+    into the R50 but its two-class heads); returns how many were copied.
+
+    Raises
+    ------
+    FileFormatError
+        If the file cannot be read or no tensor fits.
+    """
+    path = Path(path)
+    try:
+        if path.suffix == ".safetensors":
+            state = load_file(str(path))
+        else:
+            state = torch.load(path, map_location="cpu", weights_only=True)
+    except (SafetensorError, RuntimeError, OSError, ValueError) as error:
+        raise FileFormatError(f"cannot read weights from {path}: {error}") from error
+    if isinstance(state, dict) and isinstance(state.get("model"), dict):
+        state = state["model"]
+    if not isinstance(state, dict):
+        raise FileFormatError(f"{path} holds no state dict")
+    own = model.state_dict()
+    fitting = {
+        k: v for k, v in state.items() if k in own and getattr(v, "shape", None) == own[k].shape
+    }
+    if not fitting:
+        raise FileFormatError(f"no tensor of {path} fits the model (names or shapes differ)")
+    model.load_state_dict(fitting, strict=False)
+    log.info("initialised %d of %d tensors from %s", len(fitting), len(own), path)
+    return len(fitting)
+
+
+class Detection(NamedTuple):
+    """One detected hole opening: mask (H, W) bool, score in [0, 1], box (4,) [x0, y0, x1,
+    y1] px."""
+
+    mask: NDArray
+    score: float
+    box: NDArray
+
+
+def detect(model: MaskRCNN, image: NDArray, score_threshold: float = 0.5) -> list[Detection]:
+    """Hole openings in an RGB frame (H, W, 3) uint8, best first, scored ≥ `score_threshold`
+    (the model is put in eval mode; runs on the model's device)."""
+    image = np.asarray(image)
+    if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
+        raise InvalidInputError(
+            f"image must be (H, W, 3) uint8 RGB, got {image.shape} {image.dtype}"
+        )
+    model.eval()
+    device = next(model.parameters()).device
+    tensor = torch.from_numpy(np.ascontiguousarray(image)).permute(2, 0, 1)
+    with torch.inference_mode():
+        output = model([tensor.to(device).float().div_(255.0)])[0]
+    keep = output["scores"] >= score_threshold
+    masks = (output["masks"][keep, 0] > 0.5).cpu().numpy()
+    scores = output["scores"][keep].cpu().numpy()
+    boxes = output["boxes"][keep].cpu().numpy()
+    return [Detection(m, float(s), b) for m, s, b in zip(masks, scores, boxes, strict=True)]
+
+
+def shipped_model() -> LoadedModel:
+    """The light detector shipped with hrca (see docs/vision.md for how it was made)."""
+    return load_model(SHIPPED_MODEL)
