@@ -34,12 +34,21 @@ def test_the_demonstration_file_holds_the_run(ktc_run):
     assert np.allclose(np.linalg.norm(demo.quaternions, axis=1), 1.0)
 
 
-def test_jerk_of_a_cubic_is_its_third_derivative():
-    times = np.linspace(0.0, 2.0, 401)
-    positions = np.stack([0.5 * times**3, np.zeros_like(times), -(times**3) / 6], axis=1)
-    j = jerk(times, positions)
-    assert j[10:-10] == pytest.approx(np.tile([3.0, 0.0, -1.0], (381, 1)), abs=1e-6)
-    run = DemonstrationRun("ktc", times, positions, np.ones((401, 3)), True, "NONE")
+def test_jerk_measures_of_a_noisy_minimum_jerk_reach():
+    """Triple differences of raw 3.5 ms samples would turn 1 µm of noise into ~10⁴ m/s³; with
+    the low-pass, jerk norm and maximum jerk are those of the motion itself."""
+    times = np.arange(0.0, 3.0, 0.0035)
+    u = times / 3.0
+    path = 0.1 * u**3 * (10 - 15 * u + 6 * u**2)  # 10 cm minimum-jerk reach in 3 s
+    positions = np.stack([path, 0 * path, -path], axis=1)
+    positions += np.random.default_rng(0).normal(0.0, 1e-6, positions.shape)
+    exact = np.sqrt(2.0) * np.abs(0.1 * (60 - 360 * u + 360 * u**2) / 27.0)  # |jerk| [m/s³]
+    inner = slice(100, -100)
+    j = np.linalg.norm(jerk(times, positions), axis=1)
+    assert np.abs(j[inner] - exact[inner]).max() < 0.05 * exact.max()
+    run = DemonstrationRun("ktc", times, positions, np.ones((times.size, 3)), True, "NONE")
     figures = measures(run)
-    assert figures["time_s"] == pytest.approx(2.0)
+    assert figures["jerk_norm"] == pytest.approx(np.sqrt(np.mean(exact**2)), rel=0.03)
+    assert figures["max_jerk"] == pytest.approx(exact.max(), rel=0.03)
+    assert figures["time_s"] == pytest.approx(times[-1])
     assert figures["peak_force_n"] == pytest.approx(np.sqrt(3.0))

@@ -73,7 +73,7 @@ def test_operator_inserts_the_bolt_through_an_admittance_controller(admittance_r
     tip = tip_in_hole(cell)
     assert tip[2] < -0.010  # ≥ 10 mm below the bar's top face
     assert np.linalg.norm(tip[:2]) < 0.001
-    assert list(dict.fromkeys(phases)) == ["reach", "align", "insert", "done"]
+    assert list(dict.fromkeys(phases)) == ["reach", "align", "descend", "insert", "done"]
     assert np.linalg.norm(forces, axis=1).max() <= op.params.max_force + 1e-9
 
 

@@ -13,20 +13,21 @@ The numbers (`NATIVE_TEACH`) are for a 5 kg-payload 6-axis arm like the MELFA RV
 cycloidal (RV-type) reducers of ratio 121 on J1/J2, harmonic drives of ratio ~100 on J3–J6,
 AC servomotors of 50–400 W with brakes (rotor inertias 0.05–0.45 × 10⁻⁴ kg·m², catalogue
 order). The back-driving torques are the catalogue order of a reducer's starting torque at its
-input times the ratio (0.15–0.25 N·m × 121 ≈ 20–30 N·m for the RV reducers; 5–10 N·m for the
-small harmonic drives) plus the motor side (~0.03–0.05 N·m × ratio): 30, 30, 25 N·m on the
-main axes and 14, 14, 6 N·m on the wrist. The wrist values sit at the high end on purpose: the
-hand pushes at the bolt's tip, 0.26 m from the wrist pitch axis, and the paper reports that its
-operators needed more than 50 N in the native teach mode (against ~12 N with the KTC). They are
-representative, not measured on the RV-5AS-D.
+input times the ratio (0.15–0.25 N·m × 121 ≈ 20–30 N·m for the RV reducers; 2–5 N·m for the
+small harmonic drives) plus the motor side (~0.02–0.05 N·m × ratio): 20, 20, 16 N·m on the
+main axes and 4, 4, 2 N·m on the wrist. They are representative, not measured on the
+RV-5AS-D; the paper reports that its operators needed more than 50 N in the native teach
+mode (against ~12 N with the KTC).
 
-Static: a pure force f along a unit direction d at the tool starts the arm moving when the
-first joint slips, at ``|f| = min_i τ_c,i / |(J_vᵀ d)_i|`` (`breakaway_force`); in the cell's
-home pose that is 54 N along x (wrist pitch), 59 N along y (forearm roll) and 59 N along z
-(elbow). Translating the tool along d without turning it needs, by virtual work, a force along d of
-``Σ_i τ_c,i |(J⁻¹ [d; 0])_i|`` (`translation_force`: 125, 80 and 95 N there): a person pushing
-the tool where they want it to go feels both, and then the viscous torques and the armature
-(several kg of reflected mass at the tool) on top while it moves.
+Static: a pure force f along a unit direction d at a point of the tool starts the arm moving
+when the first joint slips, at ``|f| = min_i τ_c,i / |(J_vᵀ d)_i|`` (`breakaway_force`, J the
+Jacobian of that point). Pushed at the bolt's tip, 0.26 m below the wrist, the wrist slips
+first (15–17 N sideways, 38 N down in the cell's home pose); held at the gripper body 0.2 m
+up the tool, as a person holds it in this mode, 66, 44 and 38 N. Translating the tool along d
+without turning it needs, by virtual work, a force along d of ``Σ_i τ_c,i |(J⁻¹ [d; 0])_i|``
+(`translation_force`: 81, 49 and 50 N there): a person pushing the tool where they want it
+to go feels that, and then the viscous torques and the armature (several kg of reflected
+mass at the tool) on top while it moves.
 """
 
 from __future__ import annotations
@@ -56,7 +57,7 @@ class NativeTeachModel:
         Inertia of the motor's rotor (with brake and the reducer's input), motor side.
     """
 
-    coulomb: tuple[float, ...] = (30.0, 30.0, 25.0, 14.0, 14.0, 6.0)
+    coulomb: tuple[float, ...] = (20.0, 20.0, 16.0, 4.0, 4.0, 2.0)
     viscous: tuple[float, ...] = (4.0, 4.0, 2.5, 0.8, 0.8, 0.4)
     gear_ratio: tuple[float, ...] = (121.0, 121.0, 101.0, 100.0, 100.0, 100.0)
     rotor_inertia: tuple[float, ...] = (0.45e-4, 0.45e-4, 0.25e-4, 0.09e-4, 0.09e-4, 0.05e-4)

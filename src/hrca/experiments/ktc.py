@@ -8,11 +8,12 @@ simulated person), not from a person on a real robot.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.signal import butter, filtfilt
 
 from hrca.control.admittance import AdmittanceController, KTCGains, SafetyLimits, Stop
 from hrca.control.gravity import estimate_tool_load
@@ -29,8 +30,26 @@ from hrca.sim.operator import OperatorParams, SimulatedOperator
 from hrca.sim.robot import SimRobot
 
 CONTROLLERS = ("ktc", "native")
-#: The simulated worker; turning pushes stay within the F/T sensor's ±4 N·m range.
+#: The simulated worker with the KTC: one hand on the tool, turning pushes within the F/T
+#: sensor's ±4 N·m range.
 PERSON = OperatorParams(max_torque=2.5, align_position=0.0005, align_dwell=0.3)
+#: The same worker in the native teach mode, against the drive train: both hands on the
+#: gripper body (0.2 m up the tool, where a push does not twist the wrist), the arm
+#: stiffened, pushing as hard as it takes (up to 150 N), content to try the insertion within
+#: 1 mm of the axis (the bolt's chamfer takes up 1.5 mm).
+NATIVE_PERSON = replace(
+    PERSON,
+    grip_height=0.2,
+    stiffness=3000.0,
+    damping=300.0,
+    rotational_stiffness=30.0,
+    effort_gain=10000.0,
+    rotational_effort_gain=30.0,
+    max_force=150.0,
+    max_torque=8.0,
+    align_position=0.001,
+    align_angle=np.radians(2.5),
+)
 #: Tilts of the tool (rotation vectors [rad], base frame) for the tool-load calibration.
 CALIBRATION_TILTS = ((0.0, 0.0, 0.0), (0.6, 0.0, 0.0), (0.0, 0.6, 0.0), (-0.5, 0.0, 0.4))
 
@@ -53,9 +72,21 @@ class DemonstrationRun:
         return float(self.times[-1] - self.times[0])
 
 
-def jerk(times: NDArray, positions: NDArray) -> NDArray:
-    """Jerk (N, 3) [m/s³]: finite differences of the tool trajectory taken three times."""
+#: Low-pass cut-off [Hz] applied to the tool trajectory before differentiating it: above
+#: voluntary human motion (< 5 Hz), below the servo and sensor noise that triple differences
+#: of a 3.5 ms trajectory would otherwise amplify by (1/T)³.
+JERK_CUTOFF_HZ = 6.0
+
+
+def jerk(times: NDArray, positions: NDArray, cutoff_hz: float = JERK_CUTOFF_HZ) -> NDArray:
+    """Jerk (N, 3) [m/s³] of a tool trajectory sampled at even times (N,) [s], positions
+    (N, 3) [m]: zero-phase 4th-order Butterworth low-pass at `cutoff_hz`, then finite
+    differences taken three times (central inside, one-sided at the ends)."""
+    period = float(np.median(np.diff(times)))
     derivative = positions
+    if 2.0 * cutoff_hz * period < 1.0 and len(times) > 30:
+        b, a = butter(4, cutoff_hz, fs=1.0 / period)
+        derivative = filtfilt(b, a, positions, axis=0)
     for _ in range(3):
         derivative = np.gradient(derivative, times, axis=0)
     return derivative
@@ -104,7 +135,8 @@ def teach(
         if controller == "ktc":
             ktc.set_load(calibrate_tool_load(robot, sensor))
             ktc.tare(sensor.read().as_array(), robot.state().tool)
-        person = SimulatedOperator(cell, robot.state().tool, hole, rng, PERSON)
+        params = PERSON if controller == "ktc" else NATIVE_PERSON
+        person = SimulatedOperator(cell, robot.state().tool, hole, rng, params)
         writer = None
         if out is not None:
             writer = DemonstrationWriter(

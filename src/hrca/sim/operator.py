@@ -78,8 +78,14 @@ class OperatorParams:
     align_position, align_angle, align_dwell : [m], [rad], [s]
         Tolerances (off the hole axis; bolt axis to hole axis) to hold for `align_dwell`
         before inserting.
+    realign_position : [m]
+        Seen tip farther than this off the axis while still above the opening: the person
+        goes back to the start of the slow entry and aligns again (lift and retry).
     done_tolerance : [m]
         Seen tip within this of the final point: inserted.
+    grip_height : [m]
+        Where the hand holds the tool: this far from the TCP up the bolt's axis (0: at the
+        TCP). The hand's force acts there, so it also turns the tool about the TCP.
     delay : (lo, hi) [s]
         Reaction delay range.
     tremor_amplitude, tremor_frequency : (lo, hi) [N], (lo, hi) [Hz]
@@ -109,7 +115,9 @@ class OperatorParams:
     align_position: float = 0.001
     align_angle: float = np.radians(1.0)
     align_dwell: float = 0.1
+    realign_position: float = 0.0012
     done_tolerance: float = 0.003
+    grip_height: float = 0.0
     delay: tuple[float, float] = (0.10, 0.15)
     tremor_amplitude: tuple[float, float] = (0.3, 1.0)
     tremor_frequency: tuple[float, float] = (8.0, 12.0)
@@ -120,6 +128,9 @@ class OperatorParams:
                 lo, hi = (positive_float(name, v) for v in value)
                 if lo > hi:
                     raise InvalidInputError(f"{name} must be a range (lo ≤ hi), got {value}")
+            elif name == "grip_height":
+                if not 0.0 <= value < 1.0:  # NaN fails too
+                    raise InvalidInputError(f"grip_height must be in [0, 1) m, got {value!r}")
             else:
                 positive_float(name, value)
 
@@ -231,6 +242,7 @@ class SimulatedOperator:
         self.phase = "reach"
         self._progress = 0.0  # time along the current segment [s]
         self._aligned_since: float | None = None
+        self._after_align = "descend"
         self._last_time = cell.time
         self._times: list[float] = []
         self._seen: list[Pose] = []
@@ -286,6 +298,11 @@ class SimulatedOperator:
         )
         held_back = np.clip(2.0 * lags - 1.0, 0.0, 1.0)  # 0 below half the lag, 1 at it
         gate = 1.0 - float(held_back.max())
+        lateral, height, _ = self._axis_errors(seen)
+        if self.phase in ("descend", "insert") and lateral > p.realign_position and height > 0:
+            self.phase, self._after_align, self._progress = "align", "insert", 0.0
+            self._aligned_since = None
+            self.intention, _, _ = self._segments["insert"].at(0.0)
         if self.phase in self._segments:
             segment = self._segments[self.phase]
             self._progress = min(self._progress + gate * dt, segment.duration)
@@ -334,7 +351,8 @@ class SimulatedOperator:
         force = _clamp_norm(_clamp_norm(force, p.max_force) + self.tremor(now), p.max_force)
         self._wrench[:3] = force
         self._wrench[3:] = _clamp_norm(torque, p.max_torque)
-        cell.push(self._wrench[:3], self._wrench[3:])
+        grip = quat_rotate(tool.quaternion, [0.0, 0.0, -p.grip_height])  # TCP → hand
+        cell.push(self._wrench[:3], self._wrench[3:] + cross(grip, self._wrench[:3]))
 
     def _see(self, now: float, tool: Pose) -> Pose:
         """Record the tool pose and return the one seen `delay` ago (the oldest at first)."""
@@ -346,19 +364,26 @@ class SimulatedOperator:
             i = 0
         return self._seen[max(i, 0)]
 
+    def _axis_errors(self, tool: Pose) -> tuple[float, float, float]:
+        """The tip's distance off the hole axis [m], its height above the opening [m], and
+        the bolt's tilt from the axis [rad]."""
+        offset = tool.position - self.T_base_hole.position
+        height = float(offset @ self._axis)
+        lateral = float(np.linalg.norm(offset - height * self._axis))
+        tilt = _angle_between(quat_rotate(tool.quaternion, [0.0, 0.0, 1.0]), -self._axis)
+        return lateral, height, tilt
+
     def _advance_phase(self, now: float, seen: Pose) -> None:
         p = self.params
         if self.phase == "reach":
             self.phase = "align"
         elif self.phase == "align":
-            offset = seen.position - self.T_base_hole.position
-            lateral = np.linalg.norm(offset - (offset @ self._axis) * self._axis)
-            tilt = _angle_between(quat_rotate(seen.quaternion, [0.0, 0.0, 1.0]), -self._axis)
+            lateral, _, tilt = self._axis_errors(seen)
             if lateral <= p.align_position and tilt <= p.align_angle:
                 if self._aligned_since is None:
                     self._aligned_since = now
                 if now - self._aligned_since >= p.align_dwell:
-                    self.phase, self._progress = "descend", 0.0
+                    self.phase, self._progress = self._after_align, 0.0
             else:
                 self._aligned_since = None
         elif self.phase == "descend":
