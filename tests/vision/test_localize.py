@@ -116,6 +116,18 @@ def test_masks_that_show_no_hole_are_not_found_with_a_reason():
     assert "radius" in localize_hole(big, deep, K).reason
 
 
+def test_a_mask_at_the_image_border_is_handled(rng):
+    """The ring around a mask at the border has empty sectors (and its rim there is the
+    border's, not the hole's): an answer either way, never a warning or an exception."""
+    _, _, mask, depth = opening(rng)
+    shift = -int(np.flatnonzero(mask.any(axis=0)).mean())  # the opening's centre to column 0
+    cut = np.roll(mask, shift, axis=1)
+    cut[:, shift:] = False
+    result = localize_hole(cut, depth, K)
+    assert isinstance(result, HoleEstimate | HoleNotFound)
+    assert result.mask_pixels == np.count_nonzero(cut)
+
+
 @pytest.mark.parametrize(
     ("depth", "match"),
     [

@@ -343,8 +343,8 @@ def fit_circle_taubin(points: NDArray) -> tuple[NDArray, float]:
 def _fit_plane(points: NDArray, angles: NDArray, threshold: float) -> _Plane | None:
     """Robust plane through points (N, 3) seen around a mask at image angles (N,) [rad]."""
     sector = np.floor((angles + np.pi) / (2 * np.pi) * _SECTORS).astype(int) % _SECTORS
-    samples = [np.median(points[sector == k], axis=0) for k in range(_SECTORS)]
-    samples = [s for k, s in enumerate(samples) if np.count_nonzero(sector == k) >= 3]
+    counts = np.bincount(sector, minlength=_SECTORS)
+    samples = [np.median(points[sector == k], axis=0) for k in np.flatnonzero(counts >= 3)]
     if len(samples) < 3:
         return None
     triples = np.array(list(itertools.combinations(samples, 3)))  # (T, 3, 3)
@@ -355,8 +355,8 @@ def _fit_plane(points: NDArray, angles: NDArray, threshold: float) -> _Plane | N
         return None
     normals = normals[good] / norms[good, None]
     offsets = np.einsum("ij,ij->i", normals, triples[good, 0])
-    counts = np.count_nonzero(np.abs(points @ normals.T - offsets) < threshold, axis=0)
-    normal, offset = normals[np.argmax(counts)], offsets[np.argmax(counts)]
+    support = np.count_nonzero(np.abs(points @ normals.T - offsets) < threshold, axis=0)
+    normal, offset = normals[np.argmax(support)], offsets[np.argmax(support)]
     for _ in range(2):  # least squares on the inliers, then once more on its own inliers
         inliers = points[np.abs(points @ normal - offset) < threshold]
         if len(inliers) < 3:
