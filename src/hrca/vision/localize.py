@@ -496,7 +496,8 @@ def _localize(
     if np.any(towards >= 0.0):
         return miss("the plane around the mask is seen edge-on")
     rim_points = rays * (plane.offset / towards)[:, None]
-    e1 = np.cross(plane.normal, [0.0, 1.0, 0.0])  # image-right-ish, in the plane
+    helper = [0.0, 1.0, 0.0] if abs(plane.normal[1]) < 0.9 else [1.0, 0.0, 0.0]
+    e1 = np.cross(plane.normal, helper)  # any basis (e1, e2) of the plane
     e1 /= np.linalg.norm(e1)
     e2 = np.cross(plane.normal, e1)
     origin = rim_points.mean(axis=0)
