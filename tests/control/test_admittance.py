@@ -202,6 +202,27 @@ def test_a_tare_survives_reset():
     assert result.command.distance(START)[0] < 1e-12
 
 
+def test_a_force_setpoint_on_z_presses_until_the_surface_pushes_back():
+    """Force control on z against a spring-like board 10 mm below: the tool descends until
+    the board pushes back with the setpoint, then stays. The z axis is stiff with a small
+    accommodation (Ka·T·k < 1 keeps the loop stable against a stiff surface)."""
+    gains = KTCGains(
+        stiffness=(2000.0, 2000.0, 1e6, 60.0, 60.0, 60.0),
+        accommodation=(0.012, 0.012, 0.005, 0.25, 0.25, 0.25),
+        setpoint=(0.0, 0.0, 5.0, 0.0, 0.0, 0.0),
+        **NO_FILTER,
+    )
+    c = controller(gains)
+    board, stiffness = START.position[2] - 0.010, 20000.0  # [m], [N/m]
+    pose = START
+    for _ in range(3000):
+        push = stiffness * max(0.0, board - pose.position[2])  # board on the tool, up (+z)
+        wrench = np.array([0.0, 0.0, -push, 0.0, 0.0, 0.0])  # sensor z is base −z here
+        pose = c.step(pose, wrench, 0.001, False).command
+    assert stiffness * (board - pose.position[2]) == pytest.approx(5.0, abs=0.01)
+    assert np.linalg.norm(pose.position[:2] - START.position[:2]) < 1e-9
+
+
 def test_low_pass_and_deadband_quiet_sensor_noise():
     rng = np.random.default_rng(0)
     c = controller(KTCGains())

@@ -11,7 +11,7 @@ exponential map, never by adding angles).
 
 The wrench pipeline, in order: raw sensor wrench → minus bias (tare, blended in without a
 jump) → minus the tool's weight (mass and centre of mass, see `hrca.control.gravity`) →
-sensor frame to control frame → 2nd-order Butterworth low-pass → deadband → DoF mask. Then the
+sensor frame to control frame → 2nd-order Butterworth low-pass → minus the setpoint (force control) → deadband → DoF mask. Then the
 law, then the safety limits (`SafetyLimits`): tool speed and acceleration caps, a workspace
 box, a force limit, stale, saturated or NaN readings. The numeric core is one compiled
 function, so a step costs microseconds.
@@ -92,7 +92,10 @@ class KTCGains:
     rad/(N·m·s) ×3]; dofs (6,) bool: which of x, y, z, rx, ry, rz follow the push; frame:
     control frame; cutoff_hz: low-pass cut-off [Hz] (None: no filter); deadband (2,):
     force [N] and torque [N·m] below which the push counts as none; bias_blend [s]: time
-    constant with which a new tare blends in.
+    constant with which a new tare blends in; setpoint (6,): the wrench [N, N·m] on the tool,
+    control frame, that the controller regulates to (force control: an axis moves until the
+    surroundings push back with it; e.g. +5 N on z holds a pen on a board below with 5 N),
+    zero on the hand-guided axes.
     """
 
     stiffness: tuple[float, ...] = (2000.0, 2000.0, 2000.0, 60.0, 60.0, 60.0)
@@ -102,6 +105,7 @@ class KTCGains:
     cutoff_hz: float | None = 15.0
     deadband: tuple[float, float] = (1.0, 0.05)
     bias_blend: float = 0.5
+    setpoint: tuple[float, ...] = (0.0,) * 6
 
     def __post_init__(self) -> None:
         stiffness = finite_array("stiffness", self.stiffness, (6,))
@@ -118,6 +122,7 @@ class KTCGains:
         if self.cutoff_hz is not None:
             positive_float("cutoff_hz", self.cutoff_hz)
         positive_float("bias_blend", self.bias_blend)
+        finite_array("setpoint", self.setpoint, (6,))
 
 
 @dataclass
@@ -202,6 +207,7 @@ class AdmittanceController:
                 T_tool_sensor.quaternion,  # 42:46
                 GRAVITY,  # 46:49
                 [limits.max_age],  # 49
+                np.asarray(gains.setpoint, float),  # 50:56
             )
         )
         # State: 0:7 reference pose (x, y, z, qw, qx, qy, qz); 7:14 last command; 14:20 last
@@ -467,13 +473,14 @@ def _ktc_step(state, p, load, pose, wrench, age, saturated, stopped, out):
     else:
         f_c[0:3] = f_t
         f_c[3:6] = t_t
-    # Low-pass (biquad, direct form II transposed), deadband, DoF mask.
+    # Low-pass (biquad, direct form II transposed), less the setpoint, deadband, DoF mask.
     b0, b1, b2, a1, a2 = p[18], p[19], p[20], p[21], p[22]
     for k in range(6):
         x = f_c[k]
         y = b0 * x + state[32 + 2 * k]
         state[32 + 2 * k] = b1 * x - a1 * y + state[33 + 2 * k]
         state[33 + 2 * k] = b2 * x - a2 * y
+        y -= p[50 + k]
         band = p[23] if k < 3 else p[24]
         y = y - band if y > band else (y + band if y < -band else 0.0)
         f_c[k] = y * p[12 + k]
