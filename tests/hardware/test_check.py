@@ -1,0 +1,61 @@
+"""`check_cell` against the fakes: every configured device is connected in turn and
+reported on; one that fails does not hide the others."""
+
+import numpy as np
+import pytest
+
+from hrca.hardware.cell_config import load_cell_config
+from hrca.hardware.check import check_cell
+
+CELL = """
+version = 1
+[robot]
+host = "127.0.0.1"
+port = {robot_port}
+controller = "CR800"
+max_step_m = 0.001
+max_step_rad = 0.01
+max_lost = 50
+joint_limits_deg = [[-230, 230], [-230, 230], [-230, 230], [-230, 230], [-230, 230], [-230, 230]]
+[force_torque]
+kind = "netft"
+host = "127.0.0.1"
+port = {ft_port}
+rate_hz = 500.0
+counts_per_force = 1000000.0
+counts_per_torque = 1000000.0
+force_range_n = 200.0
+torque_range_nm = 4.0
+[force_torque.T_tool_sensor]
+position_m = [0.0, 0.0, 0.0]
+[tool]
+mass_kg = 0.0
+centre_of_mass_m = [0.0, 0.0, 0.0]
+[pedal]
+device = "/dev/input/no-such-pedal"
+"""
+
+
+def test_check_reports_each_device(tmp_path, fake_melfa, fake_netft):
+    fake_netft.wrench = np.array([0.0, 3.0, 4.0, 0.0, 0.0, 0.0])
+    path = tmp_path / "cell.toml"
+    path.write_text(CELL.format(robot_port=fake_melfa.port, ft_port=fake_netft.port))
+    reports = {report.name: report for report in check_cell(load_cell_config(path))}
+    assert list(reports) == ["robot", "force_torque", "camera", "pedal"]
+    robot = reports["robot"]
+    assert robot.ok
+    assert robot.figures["x_mm"] == pytest.approx(400.0, abs=1e-3)
+    assert "tool at (400.0, 0.0, 400.0) mm" in robot.message
+    assert not any(
+        r["command"] == 1 and r["pose"][:3] != pytest.approx((400, 0, 400))
+        for r in fake_melfa.received
+    )
+    sensor = reports["force_torque"]
+    assert sensor.ok
+    assert sensor.figures["force_n"] == pytest.approx(5.0, abs=1e-5)
+    assert sensor.figures["rate_hz"] > 0
+    assert reports["camera"].ok
+    assert reports["camera"].message == "not configured"
+    pedal = reports["pedal"]
+    assert not pedal.ok
+    assert "cannot open the pedal /dev/input/no-such-pedal" in pedal.message
