@@ -155,15 +155,13 @@ class EvdevPedal(StepSignal):
     def close(self) -> None:
         """Stop reading (and release the device); forget presses not yet taken."""
         self._stop.set()
-        closer = getattr(self.events, "close", None)
-        if callable(closer):
-            closer()
+        if isinstance(self.events, _DeviceEvents):
+            self.events.close()
         if self._thread is not None:
             self._thread.join(timeout=2 * _POLL)
             self._thread = None
-        device = getattr(self.events, "device", None)
-        if device is not None:
-            device.close()
+        if isinstance(self.events, _DeviceEvents):
+            self.events.device.close()
         self._pressed.clear()
 
     def _read(self) -> None:
