@@ -9,11 +9,12 @@ STAMP := $(VENV)/.installed
 
 setup: system $(STAMP)
 
-# Headless rendering needs libEGL (or OSMesa); install them from Debian when missing and root.
+# Headless rendering needs libEGL (or OSMesa), pyrealsense2 needs libusb; install them from
+# Debian when missing and root.
 system:
-	@if ! ldconfig -p | grep -q 'libEGL_mesa.so\|libOSMesa.so'; then \
+	@if ! ldconfig -p | grep -q 'libEGL_mesa.so\|libOSMesa.so' || ! ldconfig -p | grep -q 'libusb-1.0.so'; then \
 		if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
-			apt-get update -qq && apt-get install -y -qq libegl1 libegl-mesa0 libgl1-mesa-dri libosmesa6 >/dev/null; \
+			apt-get update -qq && apt-get install -y -qq libegl1 libegl-mesa0 libgl1-mesa-dri libosmesa6 libusb-1.0-0 >/dev/null; \
 		else \
 			echo "warning: no libEGL or libOSMesa; install libegl1 (or libosmesa6) to render"; \
 		fi; \

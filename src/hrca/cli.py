@@ -157,24 +157,65 @@ def sim_view(
     console.print(f"Wrote {report.camera_path}")
 
 
+def _teach_on_cell(config_path: Path, out: Path) -> None:
+    """Teach on the real cell of `config_path`: pedal to start (hands off), pedal to end."""
+    from hrca.geometry import Pose
+    from hrca.hardware.cell_config import build_controller, build_devices, load_cell_config
+    from hrca.teaching_session import record_with_pedal
+
+    config = load_cell_config(config_path)
+    devices = build_devices(config)
+    if devices.pedal is None:
+        raise HrcaError(f"{config_path}: teaching on the cell needs a [pedal]")
+    controller = build_controller(config)
+    idle = Pose([0.5, 0.0, 0.5])  # compile the KTC's core before the robot link opens
+    controller.reset(idle)
+    controller.step(idle, np.zeros(6), 0.0, False)
+    with devices.robot, devices.sensor, devices.pedal:
+        controller.reset(devices.robot.state().tool)
+        console.print("Hands off the tool, then press the pedal to start; press it again to end.")
+        outcome = record_with_pedal(
+            devices.robot,
+            devices.sensor,
+            devices.pedal,
+            controller,
+            out,
+            f"MELFA ({config.robot.controller.name} controller at {config.robot.host})",
+        )
+    console.print(
+        f"Recorded {outcome.cycles} cycles ({outcome.duration:.1f} s), stop: "
+        f"{outcome.stop.name or 'NONE'}. Written to {out}"
+    )
+
+
 @app.command()
 def teach(
     out: Annotated[Path, typer.Option(help="Demonstration file to write (HDF5).")],
     controller: Annotated[
-        str, typer.Option(help="ktc (admittance) or native (teach mode).")
+        str, typer.Option(help="ktc (admittance) or native (teach mode; sim only).")
     ] = "ktc",
-    backend: Annotated[str, typer.Option(help="Only 'sim' (the MuJoCo twin) so far.")] = "sim",
+    backend: Annotated[
+        str, typer.Option(help="sim (the MuJoCo twin) or melfa (the real cell).")
+    ] = "sim",
+    config: Annotated[
+        Path | None, typer.Option(help="Cell file (TOML) for --backend melfa.")
+    ] = None,
     seed: Annotated[int, typer.Option(help="Scene seed (bar placement).")] = 0,
     person: Annotated[int, typer.Option(help="Seed of the simulated person.")] = 1,
 ) -> None:
-    """Record one demonstration of the insertion; the simulated person does the pushing."""
+    """Record one demonstration of the insertion: in the twin the simulated person pushes; on
+    the real cell a person does, between two pedal presses."""
     from hrca.experiments.ktc import measures
     from hrca.experiments.ktc import teach as record_demonstration
 
-    if backend != "sim":
-        console.print(f"[red]error:[/red] backend {backend!r} is not available; use 'sim'")
-        raise typer.Exit(1)
     try:
+        if backend == "melfa":
+            if config is None or controller != "ktc":
+                raise HrcaError("--backend melfa needs --config cell.toml and --controller ktc")
+            _teach_on_cell(config, out)
+            return
+        if backend != "sim":
+            raise HrcaError(f"backend must be 'sim' or 'melfa', got {backend!r}")
         with console.status(f"teaching with {controller}"):
             run = record_demonstration(controller, seed, person, out)
     except (HrcaError, OSError) as error:
@@ -186,6 +227,30 @@ def teach(
         f"peak hand force {figures['peak_force_n']:.1f} N, jerk norm {figures['jerk_norm']:.2f} "
         f"m/s³; stop: {run.stop}. Written to {out}"
     )
+
+
+@app.command()
+def check(
+    config: Annotated[Path, typer.Option(help="Cell file (TOML).")],
+) -> None:
+    """Connect to each device of a real cell in turn and report what works."""
+    from hrca.hardware.cell_config import load_cell_config
+    from hrca.hardware.check import check_cell
+
+    try:
+        reports = check_cell(load_cell_config(config))
+    except HrcaError as error:
+        console.print(f"[red]error:[/red] {error}")
+        raise typer.Exit(1) from error
+    table = Table(title=f"Devices of {config}")
+    for column in ("device", "ok", "message", "figures"):
+        table.add_column(column)
+    for report in reports:
+        figures = ", ".join(f"{k} {v:.4g}" for k, v in report.figures.items())
+        table.add_row(report.name, "yes" if report.ok else "[red]no[/red]", report.message, figures)
+    console.print(table)
+    if not all(report.ok for report in reports):
+        raise typer.Exit(1)
 
 
 experiment_app = typer.Typer(help="The paper's experiments.", no_args_is_help=True)
@@ -222,3 +287,27 @@ def experiment_ktc(
     )
     console.print(table)
     console.print(f"Written to {out}/results.json, report.md and ktc_forces.png")
+
+
+@experiment_app.command("writing")
+def experiment_writing(
+    out: Annotated[Path, typer.Option(help="Folder for the results.")] = Path("out/writing"),
+    word: Annotated[str, typer.Option(help="The word to write (letters: a c h l o r).")] = "hrca",
+    force: Annotated[float, typer.Option(help="Force pressing the tip on the board [N].")] = 5.0,
+) -> None:
+    """The paper's contact-rich example: write a word on a whiteboard, z under force control."""
+    from hrca.experiments.writing import writing_experiment
+
+    try:
+        with console.status(f"writing '{word}'"):
+            results = writing_experiment(out, word, force)
+    except (HrcaError, OSError) as error:
+        console.print(f"[red]error:[/red] {error}")
+        raise typer.Exit(1) from error
+    f, e = results["contact_force_n"], results["trace_error_mm"]
+    console.print(
+        f"Board force {f['mean']:.2f} ± {f['std']:.2f} N (set {force:.1f} N), in contact "
+        f"{100 * results['in_contact']:.0f} % of the time, trace off the letters by "
+        f"{e['median']:.2f} mm (median). Written to {out}/strokes.png, force.png, "
+        "results.json and report.md"
+    )

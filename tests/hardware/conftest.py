@@ -7,12 +7,6 @@ import pytest
 from hardware_fakes import FakeMelfa, FakeNetFT, melfa_robot
 
 
-def pytest_configure(config):
-    config.addinivalue_line(
-        "markers", "slow: long hardware-fake runs (the 10 s Mxt loop); run with -m slow"
-    )
-
-
 def pytest_collection_modifyitems(config, items):
     """Skip this folder's slow tests unless the marker expression asks for them."""
     if "slow" in (config.getoption("markexpr") or ""):

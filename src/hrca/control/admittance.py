@@ -11,9 +11,10 @@ exponential map, never by adding angles).
 
 The wrench pipeline, in order: raw sensor wrench → minus bias (tare, blended in without a
 jump) → minus the tool's weight (mass and centre of mass, see `hrca.control.gravity`) →
-sensor frame to control frame → 2nd-order Butterworth low-pass → minus the setpoint (force control) → deadband → DoF mask. Then the
-law, then the safety limits (`SafetyLimits`): tool speed and acceleration caps, a workspace
-box, a force limit, stale, saturated or NaN readings. The numeric core is one compiled
+sensor frame to control frame → 2nd-order Butterworth low-pass → minus the setpoint (force
+control) → deadband → DoF mask. Then the law, then the safety limits (`SafetyLimits`): tool
+speed and acceleration caps, a workspace box, a force limit, stale, saturated or NaN
+readings. The numeric core is one compiled
 function, so a step costs microseconds.
 """
 

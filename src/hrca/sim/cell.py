@@ -18,7 +18,7 @@ from hrca.geometry import Pose, cross, quat_rotate
 from hrca.hardware.interfaces import Clock
 from hrca.sim.arm import JOINT_NAMES, READY, ToolGeometry
 from hrca.sim.ik import InverseKinematics
-from hrca.sim.model import cell_xml
+from hrca.sim.model import BoardPlate, cell_xml
 from hrca.sim.scene import Scene, sample_scene
 from hrca.validation import finite_array
 
@@ -35,12 +35,17 @@ class SimCell:
         Bar placement and appearance (see `sample_scene`).
     tool : ToolGeometry, optional
         The tool on the flange.
+    board : BoardPlate, optional
+        A plate in the cell (a calibration board, or a whiteboard to write on).
     """
 
-    def __init__(self, scene: Scene, tool: ToolGeometry | None = None) -> None:
+    def __init__(
+        self, scene: Scene, tool: ToolGeometry | None = None, board: BoardPlate | None = None
+    ) -> None:
         self.scene = scene
         self.tool = tool or ToolGeometry()
-        self.model = mujoco.MjModel.from_xml_string(cell_xml(scene, self.tool))
+        self.board = board
+        self.model = mujoco.MjModel.from_xml_string(cell_xml(scene, self.tool, board))
         self.data = mujoco.MjData(self.model)
         self.ik = InverseKinematics(
             self.model, "tcp", JOINT_NAMES, self.model.jnt_range[: len(JOINT_NAMES)].copy()

@@ -137,8 +137,9 @@ BOARD_NAME = "calibration_board"
 
 @dataclass(frozen=True)
 class BoardPlate:
-    """A calibration plate in the cell: a visual-only rectangle (MuJoCo plane geom) whose
-    texture `paint_board` fills.
+    """A flat plate in the cell: a rectangle (MuJoCo plane geom) whose texture `paint_board`
+    fills; a calibration board seen by the camera, or, with `solid`, a whiteboard the bolt
+    touches (it collides like the bar).
 
     Attributes
     ----------
@@ -150,11 +151,14 @@ class BoardPlate:
     texture_px : (int, int)
         Width and height of the texture [px]: its column 0 lies at the plate's −x edge and
         its row 0 at the plate's +y edge (an image seen from the front, as printed).
+    solid : bool
+        Whether the tool collides with it.
     """
 
     T_base_plate: Pose
     size: tuple[float, float]
     texture_px: tuple[int, int]
+    solid: bool = False
 
 
 def paint_board(model: mujoco.MjModel, image: NDArray) -> None:
@@ -194,9 +198,10 @@ def _board_xml(board: BoardPlate | None) -> tuple[str, str]:
         f'\n    <material name="{BOARD_NAME}" texture="{BOARD_NAME}" texrepeat="1 1"/>'
     )
     half = _vector(np.asarray(board.size) / 2)
+    contact = f' contype="2" conaffinity="1" {CONTACT}' if board.solid else ""
     body = (
         f'\n    <body name="{BOARD_NAME}" {_frame(board.T_base_plate)}><geom name="{BOARD_NAME}" '
-        f'type="plane" size="{half} 0.001" material="{BOARD_NAME}"/></body>'
+        f'type="plane" size="{half} 0.001" material="{BOARD_NAME}"{contact}/></body>'
     )
     return asset, body
 

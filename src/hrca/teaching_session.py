@@ -1,0 +1,69 @@
+"""One demonstration on any cell (the real one through `hrca.hardware`, or a twin): a person
+hand-guides the robot with the KTC, the pedal starts and ends the recording, and every cycle
+goes to the demonstration file as it happens."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from hrca.control.admittance import AdmittanceController, KTCStep, Stop
+from hrca.control.teaching import TeachingOutcome, run_teaching
+from hrca.errors import HrcaError
+from hrca.hardware.interfaces import ForceTorqueSensor, Robot, RobotState, StepSignal, Wrench
+from hrca.recording import DemonstrationWriter
+
+
+def record_with_pedal(
+    robot: Robot,
+    sensor: ForceTorqueSensor,
+    pedal: StepSignal,
+    controller: AdmittanceController,
+    out: Path,
+    robot_name: str,
+    start_timeout: float = 120.0,
+    max_duration: float = 300.0,
+) -> TeachingOutcome:
+    """Wait (up to `start_timeout` [s]) for a pedal press with no one touching the tool, tare
+    there, then teach until the next press (or a stop, or `max_duration` [s]); recorded to
+    `out` (HDF5), with the two presses as events. The devices must be connected.
+
+    Raises
+    ------
+    HrcaError
+        If the pedal is not pressed within `start_timeout`.
+    """
+    if pedal.wait(start_timeout) is None:
+        raise HrcaError(f"no pedal press within {start_timeout:.0f} s: teaching not started")
+    state = robot.state()
+    controller.tare(sensor.read().as_array(), state.tool)
+    gains = controller.gains
+    with DemonstrationWriter(
+        out,
+        robot=robot_name,
+        controller="ktc",
+        gains={"stiffness": gains.stiffness, "accommodation": gains.accommodation},
+        T_tool_sensor=sensor.T_tool_sensor,
+        sensor_frame="sensor",
+        control_frame=gains.frame.name.lower(),
+        overwrite=True,
+    ) as writer:
+        writer.event(state.time, "pedal")
+
+        def on_cycle(state: RobotState, wrench: Wrench, step: KTCStep) -> bool:
+            writer.append(
+                state.time,
+                state.tool,
+                state.joints,
+                wrench.as_array(),
+                step.wrench,
+                step.command,
+            )
+            press = pedal.poll()
+            if press is not None:
+                writer.event(press.time, "pedal")
+            return press is not None
+
+        outcome = run_teaching(robot, sensor, controller, on_cycle, max_duration)
+        if outcome.stop is not Stop.NONE:
+            writer.event(robot.state().time, f"stop:{outcome.stop.name}")
+    return outcome
