@@ -65,6 +65,8 @@ GLYPHS: dict[str, tuple[tuple[float, float], ...]] = {
 #: The board: centre of its face in the base frame [m], size [m].
 BOARD_CENTRE = (0.40, 0.26, 0.06)
 BOARD_SIZE = (0.24, 0.16)
+#: How far above the board [m] a felt-tip marker on the bolt would still leave ink.
+MARKER_REACH = 0.0005
 #: Time [s] given to pressing the tip onto the board before the hand moves.
 PRESS_ON = 2.0
 #: Axes of the KTC while writing: x, y and z translate, rotations locked.
@@ -235,7 +237,7 @@ def writing_experiment(out_dir: Path, word: str = "hrca", force: float = 5.0) ->
     results.update(writing_measures(run))
     write_json(out_dir / "results.json", results)
 
-    pen = run.contact_force > 0.1
+    pen = run.tips[:, 2] < run.board_height + MARKER_REACH  # where a felt tip leaves ink
     figure, axis = plt.subplots(figsize=(8, 3))
     axis.plot(1000 * run.intended[:, 0], 1000 * run.intended[:, 1], color="0.8", lw=6)
     trace = np.where(pen[:, None], run.tips[:, :2], np.nan)
@@ -243,7 +245,9 @@ def writing_experiment(out_dir: Path, word: str = "hrca", force: float = 5.0) ->
     axis.set_aspect("equal")
     axis.set_xlabel("x [mm]")
     axis.set_ylabel("y [mm]")
-    axis.set_title(f"'{word}' written with z under force control (grey: intended)")
+    axis.set_title(
+        f"'{word}' written with z under force control (grey: intended; black: tip within 0.5 mm)"
+    )
     figure.tight_layout()
     figure.savefig(out_dir / "strokes.png", dpi=120)
     plt.close(figure)
