@@ -3,7 +3,7 @@
 Renders the synthetic training frames (skipped where a folder already holds them) and
 trains the light Mask R-CNN from scratch on 2 CPU threads, seeded:
 
-    .venv/bin/python scripts/make_vision_model.py --data /work/data/vision --steps 2400
+    .venv/bin/python scripts/make_vision_model.py --data /work/data/vision --steps 3000
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", type=Path, required=True, help="folder for the frames")
     parser.add_argument("--out", type=Path, default=SHIPPED_MODEL)
-    parser.add_argument("--steps", type=int, default=2400)
+    parser.add_argument("--steps", type=int, default=3000)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--time-limit-min", type=float, default=None)
     args = parser.parse_args()

@@ -305,8 +305,8 @@ def label_hole(
     """The labelme shape of hole `index` and the visible fraction of its opening.
 
     A pixel of the opening is seen where nothing lies in front of the opening's plane
-    (true depth ≥ plane depth − 1 mm, or nothing seen); the fraction is over the whole
-    projected opening, the part outside the image included. Returns (None, fraction) below
+    (true depth ≥ plane depth − 1 mm, or nothing seen); the fraction is over the pixels of
+    the projected opening, or its area where it leaves the image. Returns (None, fraction) below
     `min_visible` or for an opening of under 4 px.
     """
     height, width = depth_true.shape
@@ -324,14 +324,15 @@ def label_hole(
     seen = (z <= 0.0) | (z >= rim.plane_depth(u.astype(float), v.astype(float)) - 0.001)
     visible = np.zeros_like(inside)
     visible[v[seen], u[seen]] = True
-    fraction = min(1.0, float(np.count_nonzero(seen)) / area)
-    if fraction < min_visible or np.count_nonzero(seen) < 4:
-        return None, fraction
     in_image = (
         rim.polygon.min() >= 0.0
         and np.all(rim.polygon[:, 0] <= width - 1)
         and np.all(rim.polygon[:, 1] <= height - 1)
     )
+    whole = len(v) if in_image else max(area, len(v))
+    fraction = float(np.count_nonzero(seen)) / max(whole, 1)
+    if fraction < min_visible or np.count_nonzero(seen) < 4:
+        return None, fraction
     polygon = rim.polygon if in_image and np.all(seen) else mask_polygon(visible)
     return Shape(HOLE_LABEL, polygon, group_id=index), fraction
 
@@ -468,7 +469,7 @@ class Augment:
         Probability of a Gaussian blur (σ 0.3–1.0 px).
     """
 
-    crop: int | None = 256
+    crop: int | None = 224
     scale: tuple[float, float] = (0.8, 1.3)
     flip: bool = True
     brightness: float = 0.3
@@ -487,15 +488,16 @@ class Augment:
         if abs(zoom - 1.0) > 1e-3:
             size = (round(image.shape[1] * zoom), round(image.shape[0] * zoom))
             image = cv2.resize(image, size, interpolation=cv2.INTER_LINEAR)
-            masks = np.stack([cv2.resize(m.astype(np.float32), size) > 0.5 for m in masks]).reshape(
-                len(masks), size[1], size[0]
-            )
-        before = masks.reshape(len(masks), -1).sum(axis=1)
+            resized = np.zeros((len(masks), size[1], size[0]), dtype=bool)
+            for k, mask in enumerate(masks):
+                resized[k] = cv2.resize(mask.astype(np.float32), size) > 0.5
+            masks = resized
+        before = masks.sum(axis=(1, 2))
         if self.crop is not None:
             image, masks = _crop(image, masks, self.crop, rng)
         if self.flip and rng.random() < 0.5:
             image, masks = image[:, ::-1], masks[:, :, ::-1]
-        after = masks.reshape(len(masks), -1).sum(axis=1)
+        after = masks.sum(axis=(1, 2))
         keep = (after >= 6) & (after >= 0.4 * np.maximum(before, 1))
         return self._photometric(np.ascontiguousarray(image), rng), np.ascontiguousarray(
             masks[keep]

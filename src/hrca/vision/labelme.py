@@ -260,12 +260,12 @@ def read_image(path: str | os.PathLike, annotation: Annotation) -> NDArray:
         if image_file.is_file():
             source = str(image_file)
             with Image.open(image_file) as image:
-                rgb = np.asarray(image.convert("RGB"))
+                rgb = np.array(image.convert("RGB"))
         elif annotation.image_data is not None:
             source = f"the imageData of {path}"
             raw = base64.b64decode(annotation.image_data, validate=True)
             with Image.open(io.BytesIO(raw)) as image:
-                rgb = np.asarray(image.convert("RGB"))
+                rgb = np.array(image.convert("RGB"))
         else:
             raise FileFormatError(
                 f"{path}: image {image_file} does not exist and the file has no imageData"

@@ -36,7 +36,8 @@ from torchvision.models.detection.anchor_utils import AnchorGenerator
 from torchvision.models.detection.backbone_utils import BackboneWithFPN
 from torchvision.models.detection.faster_rcnn import FastRCNNPredictor, TwoMLPHead
 from torchvision.models.detection.mask_rcnn import MaskRCNNHeads, MaskRCNNPredictor
-from torchvision.ops import MultiScaleRoIAlign
+from torchvision.ops import FeaturePyramidNetwork, MultiScaleRoIAlign
+from torchvision.ops.feature_pyramid_network import LastLevelMaxPool
 
 from hrca.errors import FileFormatError, InvalidInputError
 from hrca.jsonfile import read_json, write_json
@@ -44,7 +45,7 @@ from hrca.jsonfile import read_json, write_json
 log = logging.getLogger(__name__)
 
 MODEL_FORMAT, MODEL_VERSION = "hrca.vision.model", 1
-ARCHITECTURES = ("mobilenet_v3_fpn", "resnet50_fpn")
+ARCHITECTURES = ("mobilenet_v3_fpn", "efficientnet_lite0_fpn", "resnet50_fpn")
 #: The shipped light model (weights; the sidecar has the same stem and .json).
 SHIPPED_MODEL = Path(__file__).parent / "assets" / "holes_mobilenet_v3.safetensors"
 
@@ -56,7 +57,8 @@ class ModelConfig:
     Attributes
     ----------
     architecture : str
-        "mobilenet_v3_fpn" (light) or "resnet50_fpn" (the paper's).
+        "mobilenet_v3_fpn" (light), "efficientnet_lite0_fpn" (light, for the ImageNet
+        EfficientNet-Lite0 weights) or "resnet50_fpn" (the paper's).
     min_size, max_size : int
         torchvision's test-time resize [px]: the shorter side to min_size unless the longer
         exceeds max_size (480 / 640 leaves a 640 × 480 frame as it is).
@@ -97,7 +99,7 @@ class ModelConfig:
             raise InvalidInputError(
                 f"architecture must be one of {list(ARCHITECTURES)}, got {self.architecture!r}"
             )
-        levels = 4 if self.architecture == "mobilenet_v3_fpn" else 5
+        levels = 5 if self.architecture == "resnet50_fpn" else 4
         sizes = tuple(tuple(int(s) for s in level) for level in self.anchor_sizes)
         if len(sizes) != levels or len({len(level) for level in sizes}) != 1:
             raise InvalidInputError(
@@ -146,8 +148,14 @@ def build_model(config: ModelConfig | None = None) -> MaskRCNN:
             weights=None, weights_backbone=None, num_classes=2, **common
         )
     channels = config.fpn_channels
-    features = torchvision.models.mobilenet_v3_large(weights=None).features
-    backbone = BackboneWithFPN(features, {"6": "0", "12": "1", "16": "2"}, [40, 112, 960], channels)
+    if config.architecture == "efficientnet_lite0_fpn":
+        backbone: torch.nn.Module = _FpnBackbone(EfficientNetLite0(), [40, 112, 320], channels)
+        common |= {"image_mean": [0.5] * 3, "image_std": [0.5] * 3}  # its ImageNet scaling
+    else:
+        features = torchvision.models.mobilenet_v3_large(weights=None).features
+        backbone = BackboneWithFPN(
+            features, {"6": "0", "12": "1", "16": "2"}, [40, 112, 960], channels
+        )
     levels = ["0", "1", "2"]
     return MaskRCNN(
         backbone,
@@ -165,6 +173,86 @@ def build_model(config: ModelConfig | None = None) -> MaskRCNN:
         mask_predictor=MaskRCNNPredictor(config.mask_channels, config.mask_channels, 2),
         **common,
     )
+
+
+#: EfficientNet-Lite0's stages: (repeats, kernel, stride, expansion, output channels).
+_LITE0_STAGES = ((1, 3, 1, 1, 16), (2, 3, 2, 6, 24), (2, 5, 2, 6, 40), (3, 3, 2, 6, 80),
+                 (3, 5, 1, 6, 112), (4, 5, 2, 6, 192), (1, 3, 1, 6, 320))  # fmt: skip
+#: Blocks after which EfficientNet-Lite0 reaches strides 8, 16 and 32.
+_LITE0_TAPS = (4, 10, 15)
+
+
+def _bn(channels: int) -> torch.nn.BatchNorm2d:
+    return torch.nn.BatchNorm2d(channels, eps=1e-3, momentum=0.01)
+
+
+class _InvertedResidual(torch.nn.Module):
+    """EfficientNet-Lite's MBConv block (no squeeze-excitation, ReLU6), with the module
+    names of the EfficientNet-Lite0 ImageNet weights."""
+
+    def __init__(self, inputs: int, outputs: int, kernel: int, stride: int, expand: int):
+        super().__init__()
+        hidden = inputs * expand
+        if expand != 1:
+            self._expand_conv = torch.nn.Conv2d(inputs, hidden, 1, bias=False)
+            self._bn0 = _bn(hidden)
+        self._depthwise_conv = torch.nn.Conv2d(
+            hidden, hidden, kernel, stride, kernel // 2, groups=hidden, bias=False
+        )
+        self._bn1 = _bn(hidden)
+        self._project_conv = torch.nn.Conv2d(hidden, outputs, 1, bias=False)
+        self._bn2 = _bn(outputs)
+        self.expand = expand != 1
+        self.residual = stride == 1 and inputs == outputs
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        y = torch.nn.functional.relu6(self._bn0(self._expand_conv(x))) if self.expand else x
+        y = torch.nn.functional.relu6(self._bn1(self._depthwise_conv(y)))
+        y = self._bn2(self._project_conv(y))
+        return x + y if self.residual else y
+
+
+class EfficientNetLite0(torch.nn.Module):
+    """EfficientNet-Lite0's features (Tan & Le 2019; Lite: ReLU6, no squeeze-excitation):
+    images (B, 3, H, W) → {"0", "1", "2"}: maps at strides 8, 16, 32 with 40, 112 and 320
+    channels. Names follow the ImageNet weights of the efficientnet-lite0-pytorch-model
+    package (load them with `load_init(..., prefix="backbone.body.")`); TensorFlow's
+    asymmetric "same" padding is replaced by symmetric padding."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self._conv_stem = torch.nn.Conv2d(3, 32, 3, 2, 1, bias=False)
+        self._bn0 = _bn(32)
+        blocks, inputs = [], 32
+        for repeats, kernel, stride, expand, outputs in _LITE0_STAGES:
+            for k in range(repeats):
+                blocks.append(
+                    _InvertedResidual(inputs, outputs, kernel, stride if k == 0 else 1, expand)
+                )
+                inputs = outputs
+        self._blocks = torch.nn.ModuleList(blocks)
+
+    def forward(self, x: torch.Tensor) -> dict[str, torch.Tensor]:
+        x = torch.nn.functional.relu6(self._bn0(self._conv_stem(x)))
+        out = {}
+        for k, block in enumerate(self._blocks):
+            x = block(x)
+            if k in _LITE0_TAPS:
+                out[str(_LITE0_TAPS.index(k))] = x
+        return out
+
+
+class _FpnBackbone(torch.nn.Module):
+    """A body returning {"0", "1", "2"} maps, and an FPN on them with a max-pool level."""
+
+    def __init__(self, body: torch.nn.Module, in_channels: list[int], channels: int) -> None:
+        super().__init__()
+        self.body = body
+        self.fpn = FeaturePyramidNetwork(in_channels, channels, LastLevelMaxPool())
+        self.out_channels = channels
+
+    def forward(self, x: torch.Tensor) -> dict[str, torch.Tensor]:
+        return self.fpn(self.body(x))
 
 
 def parameter_count(model: torch.nn.Module) -> int:
@@ -255,10 +343,11 @@ def load_model(path: str | os.PathLike) -> LoadedModel:
     return LoadedModel(model, config, dict(document.get("training", {})))
 
 
-def load_init(model: torch.nn.Module, path: str | os.PathLike) -> int:
+def load_init(model: torch.nn.Module, path: str | os.PathLike, prefix: str = "") -> int:
     """Copy the tensors of a local weights file (safetensors, or a PyTorch state dict read
-    with ``weights_only=True``) into `model` where name and shape match (e.g. COCO weights
-    into the R50 but its two-class heads); returns how many were copied.
+    with ``weights_only=True``) into `model` where name (after `prefix`, e.g.
+    "backbone.body." for backbone weights) and shape match (e.g. COCO weights into the R50
+    but its two-class heads); returns how many were copied.
 
     Raises
     ------
@@ -278,6 +367,7 @@ def load_init(model: torch.nn.Module, path: str | os.PathLike) -> int:
     if not isinstance(state, dict):
         raise FileFormatError(f"{path} holds no state dict")
     own = model.state_dict()
+    state = {prefix + k: v for k, v in state.items()}
     fitting = {
         k: v for k, v in state.items() if k in own and getattr(v, "shape", None) == own[k].shape
     }

@@ -109,6 +109,7 @@ def train(
     model_config: ModelConfig | None = None,
     init: str | os.PathLike | None = None,
     progress: TrainProgress | None = None,
+    init_prefix: str = "",
 ) -> TrainResult:
     """Train a hole detector on labelme folders and write its checkpoint.
 
@@ -126,6 +127,9 @@ def train(
         Local weights to start from (`hrca.vision.model.load_init`).
     progress : callable, optional
         ``progress(step, steps, losses)`` after each step.
+    init_prefix : str
+        Prefix of the model's names for the tensors of `init` (e.g. "backbone.body." for
+        ImageNet backbone weights).
 
     Raises
     ------
@@ -139,7 +143,7 @@ def train(
     dataset = HoleDataset(data, config.augment, seed=config.seed)
     model = build_model(model_config)
     if init is not None:
-        load_init(model, init)
+        load_init(model, init, init_prefix)
     model.train()
     optimizer = torch.optim.AdamW(
         model.parameters(), lr=config.learning_rate, weight_decay=config.weight_decay
@@ -150,6 +154,7 @@ def train(
         "images": len(dataset),
         "config": asdict(config),
         "init": None if init is None else str(init),
+        "init_prefix": init_prefix,
         "parameters": parameter_count(model),
         "torch": torch.__version__,
     }

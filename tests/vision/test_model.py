@@ -1,0 +1,163 @@
+"""The hole detector: builders, checkpoints (safetensors + JSON sidecar), local initial
+weights, inference, a few training steps, the evaluation's matching, and the shipped model
+on scenes it has never seen."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+from safetensors.torch import save_file
+
+from hrca.errors import FileFormatError, InvalidInputError
+from hrca.vision.dataset import Augment, SynthConfig, synthesize
+from hrca.vision.evaluate import evaluate, mask_iou, match
+from hrca.vision.model import (
+    SHIPPED_MODEL,
+    ModelConfig,
+    build_model,
+    detect,
+    load_init,
+    load_model,
+    parameter_count,
+    save_model,
+    shipped_model,
+)
+from hrca.vision.train import TrainConfig, train
+
+#: Far from the training seeds (1 and 2) of the shipped model.
+HELD_OUT_SEED = 7_000_001
+
+
+@pytest.fixture(scope="module")
+def light():
+    torch.manual_seed(0)
+    return build_model(ModelConfig()).eval()
+
+
+@pytest.fixture(scope="module")
+def frames(tmp_path_factory):
+    out = tmp_path_factory.mktemp("frames")
+    synthesize(2, 11, out)
+    return out
+
+
+def test_builders_make_two_class_mask_rcnns():
+    config = ModelConfig()
+    model = build_model(config)
+    assert model.roi_heads.box_predictor.cls_score.out_features == 2
+    assert model.roi_heads.mask_predictor.mask_fcn_logits.out_channels == 2
+    assert model.backbone.out_channels == 128
+    assert 4e6 < parameter_count(model) < 8e6
+    r50 = build_model(ModelConfig.resnet50())
+    assert r50.backbone.out_channels == 256
+    assert parameter_count(r50) > 40e6
+    with pytest.raises(InvalidInputError, match="architecture must be one of"):
+        ModelConfig(architecture="yolo")
+    with pytest.raises(InvalidInputError, match="needs 4 levels"):
+        ModelConfig(anchor_sizes=((16,), (32,)))
+
+
+def test_detect_returns_masks_scores_and_boxes(light):
+    image = np.zeros((120, 160, 3), dtype=np.uint8)
+    found = detect(light, image, score_threshold=0.0)
+    assert isinstance(found, list)
+    for d in found:
+        assert d.mask.shape == (120, 160)
+        assert d.mask.dtype == bool
+        assert d.box.shape == (4,)
+        assert 0.0 <= d.score <= 1.0
+    with pytest.raises(InvalidInputError, match="uint8 RGB"):
+        detect(light, np.zeros((10, 10)), 0.5)
+
+
+def test_checkpoints_round_trip(tmp_path, light):
+    image = np.random.default_rng(0).integers(0, 255, (96, 128, 3), dtype=np.uint8)
+    path = save_model(tmp_path / "m", light, ModelConfig(), {"steps": 3})
+    assert path.name == "m.safetensors"
+    sidecar = json.loads((tmp_path / "m.json").read_text())
+    assert (sidecar["format"], sidecar["version"]) == ("hrca.vision.model", 1)
+    assert sidecar["config"]["architecture"] == "mobilenet_v3_fpn"
+    loaded = load_model(path)
+    assert loaded.training == {"steps": 3}
+    for name, tensor in light.state_dict().items():
+        torch.testing.assert_close(loaded.model.state_dict()[name], tensor)
+    half = load_model(save_model(tmp_path / "h", light, ModelConfig(), half=True))
+    assert half.model.state_dict()["backbone.fpn.layer_blocks.0.0.weight"].dtype == torch.float32
+    with torch.inference_mode():
+        a = light.backbone(torch.from_numpy(image).permute(2, 0, 1)[None].float() / 255)
+        b = half.model.backbone(torch.from_numpy(image).permute(2, 0, 1)[None].float() / 255)
+    torch.testing.assert_close(a["0"], b["0"], atol=2e-2, rtol=2e-2)
+
+
+def test_broken_checkpoints_are_clear_errors(tmp_path, light):
+    path = save_model(tmp_path / "m", light, ModelConfig())
+    with pytest.raises(FileNotFoundError):
+        load_model(tmp_path / "none.safetensors")
+    save_file({"x": torch.zeros(2)}, str(path))
+    with pytest.raises(FileFormatError, match="does not fit"):
+        load_model(path)
+    path.write_bytes(b"garbage")
+    with pytest.raises(FileFormatError, match="not a safetensors file"):
+        load_model(path)
+    (tmp_path / "m.json").write_text(json.dumps({"format": "other", "version": 1}))
+    with pytest.raises(FileFormatError, match="format 'other'"):
+        load_model(path)
+
+
+def test_local_initial_weights_copy_what_fits(tmp_path, light):
+    state = {k: v + 1.0 for k, v in light.state_dict().items() if k.startswith("backbone.body")}
+    state["roi_heads.box_predictor.cls_score.weight"] = torch.zeros(91, 256)  # COCO's 91 classes
+    torch.save(state, tmp_path / "init.pth")
+    model = build_model(ModelConfig())
+    copied = load_init(model, tmp_path / "init.pth")
+    assert copied == len(state) - 1
+    name = "backbone.body.0.0.weight"
+    torch.testing.assert_close(model.state_dict()[name], light.state_dict()[name] + 1.0)
+    save_file({"unrelated": torch.zeros(3)}, str(tmp_path / "bad.safetensors"))
+    with pytest.raises(FileFormatError, match="no tensor"):
+        load_init(model, tmp_path / "bad.safetensors")
+
+
+def test_a_few_training_steps_write_a_checkpoint_that_evaluates(tmp_path, frames):
+    config = TrainConfig(
+        steps=2, batch_size=1, warmup=1, checkpoint_every=1, augment=Augment(crop=96), threads=1
+    )
+    seen = []
+    result = train(
+        [frames], tmp_path / "tiny", config, progress=lambda s, n, losses: seen.append(s)
+    )
+    assert seen == [1, 2]
+    assert result.steps == 2
+    assert all(np.isfinite(v) for v in result.final_losses.values())
+    loaded = load_model(result.path)
+    assert loaded.training["steps_done"] == 2
+    scores = evaluate(loaded, [frames], score_threshold=0.5)
+    assert scores.frames == 2
+    assert scores.holes >= 1
+    assert 0.0 <= scores.recall <= 1.0
+
+
+def test_matching_pairs_best_scores_first():
+    truth = np.zeros((2, 10, 10), dtype=bool)
+    truth[0, 1:4, 1:4] = True
+    truth[1, 6:9, 6:9] = True
+    predicted = np.zeros((3, 10, 10), dtype=bool)
+    predicted[0, 6:9, 6:9] = True  # exact on hole 1
+    predicted[1, 1:4, 1:3] = True  # 6/9 of hole 0
+    predicted[2, 1:4, 1:4] = True  # a duplicate of hole 0 after the first
+    np.testing.assert_allclose(mask_iou(predicted[:2], truth), [[0, 1], [6 / 9, 0]])
+    assert match(truth, predicted) == [(1, 0, 1.0), (0, 1, pytest.approx(6 / 9))]
+    assert match(truth, predicted[:0]) == []
+
+
+def test_the_shipped_model_finds_every_hole_in_unseen_scenes(tmp_path):
+    """Recall ≥ 0.99 and mean mask IoU ≥ 0.85 on 12 fresh frames of the task's placement
+    range (all holes in view), seeds far from the training seeds."""
+    assert SHIPPED_MODEL.is_file(), "the shipped model is missing (scripts/make_vision_model.py)"
+    assert SHIPPED_MODEL.stat().st_size <= 25 * 2**20
+    synthesize(12, HELD_OUT_SEED, tmp_path, config=SynthConfig.nominal())
+    scores = evaluate(shipped_model(), [tmp_path], score_threshold=0.5)
+    assert scores.holes == 36
+    assert scores.recall >= 0.99
+    assert scores.mean_iou >= 0.85
