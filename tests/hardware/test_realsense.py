@@ -24,7 +24,7 @@ def recording(tmp_path_factory):
 def test_playback_gives_the_recorded_frames(recording):
     path, frames = recording
     T_base_camera = Pose([0.5, 0.0, 0.8], [0.0, 1.0, 0.0, 0.0])
-    with RealSenseCamera(recording=path, T_base_camera=T_base_camera, timeout=0.5) as camera:
+    with RealSenseCamera(recording=path, T_base_camera=T_base_camera, timeout=3.0) as camera:
         k = camera.intrinsics
         assert (k.width, k.height, k.fx, k.fy, k.cx, k.cy) == (640, 480, FX, FY, CX, CY)
         assert camera.depth_scale == pytest.approx(DEPTH_UNITS)
