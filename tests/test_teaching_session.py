@@ -25,14 +25,17 @@ def test_pedal_to_pedal_records_the_push(tmp_path):
         start = robot.state().tool.position.copy()
         pedal.press_at(cell.time + 0.2)
         pedal.press_at(cell.time + 1.2)
-        cell.on_step(lambda: cell.push(np.array([0.0, 8.0, 0.0]) if cell.time > 0.3 else np.zeros(3)))
+        cell.on_step(
+            lambda: cell.push(np.array([0.0, 8.0, 0.0]) if cell.time > 0.3 else np.zeros(3))
+        )
         outcome = record_with_pedal(robot, ft, pedal, ktc, tmp_path / "demo.h5", "twin")
     demo = read_demonstration(tmp_path / "demo.h5")
     assert demo.complete
     assert [name for _, name in demo.events] == ["pedal", "pedal"]
     assert outcome.duration == pytest.approx(1.0, abs=0.02)
     moved = demo.positions[-1] - start
-    assert moved[1] > 0.02 and abs(moved[0]) < 0.002  # pushed along +y, it went along +y
+    assert moved[1] > 0.02  # pushed along +y, it went along +y
+    assert abs(moved[0]) < 0.002
 
 
 def test_no_press_means_no_teaching(tmp_path):

@@ -27,8 +27,8 @@ def written():
 
 def test_the_tip_presses_the_board_and_follows_the_letter(written):
     figures = writing_measures(written)
-    assert figures["in_contact"] > 0.3
-    assert 1.0 < figures["contact_force_n"]["mean"] < 15.0
+    assert figures["in_contact"] > 0.6
+    assert 3.0 < figures["contact_force_n"]["mean"] < 7.0  # set to 5 N
     assert figures["trace_error_mm"]["median"] < 1.5
     # The tip never went through the board (the workspace stops it 10 mm under the face).
     assert written.tips[:, 2].min() > written.board_height - 0.005

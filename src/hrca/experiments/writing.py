@@ -25,6 +25,7 @@ from hrca.dmp.synthetic import smoothstep
 from hrca.errors import InvalidInputError
 from hrca.experiments.ktc import calibrate_tool_load
 from hrca.geometry import Pose
+from hrca.hardware.interfaces import RobotMode
 from hrca.jsonfile import write_json
 from hrca.sim.cell import SimCell
 from hrca.sim.ft_sensor import SimForceTorqueSensor
@@ -69,6 +70,10 @@ BOARD_SIZE = (0.24, 0.16)
 MARKER_REACH = 0.0005
 #: Time [s] given to pressing the tip onto the board before the hand moves.
 PRESS_ON = 2.0
+#: The robot's Cartesian stiffness while writing (tool frame, N/m and N·m/rad): the KTC
+#: commands the spring's anchor, and z presses through a soft spring, as a compliance
+#: controller lets a position-controlled arm touch a stiff surface without chatter.
+WRITING_STIFFNESS = (4000.0, 4000.0, 1500.0, 40.0, 40.0, 40.0)
 #: Axes of the KTC while writing: x, y and z translate, rotations locked.
 WRITING_DOFS = (True, True, True, False, False, False)
 
@@ -145,7 +150,7 @@ def write_word(
         cell.advance(0.1)
         gains = KTCGains(
             stiffness=(2000.0, 2000.0, 1e9, 60.0, 60.0, 60.0),
-            accommodation=(0.012, 0.012, 3e-5, 0.25, 0.25, 0.25),
+            accommodation=(0.012, 0.012, 0.004, 0.25, 0.25, 0.25),
             dofs=WRITING_DOFS,
             setpoint=(0.0, 0.0, force, 0.0, 0.0, 0.0),
         )
@@ -153,7 +158,8 @@ def write_word(
         limits = SafetyLimits(workspace=(low, (0.85, 0.6, 0.9)))
         ktc = AdmittanceController(gains, limits, robot.period, sensor.T_tool_sensor)
         ktc.set_load(calibrate_tool_load(robot, sensor))
-        move_to(robot, Pose([*path[0], centre[2] + 0.0001], down), speed=0.15)
+        move_to(robot, Pose([*path[0], centre[2] + 0.002], down), speed=0.15)
+        robot.set_mode(RobotMode.STIFFNESS, np.array(WRITING_STIFFNESS))
         ktc.tare(sensor.read().as_array(), robot.state().tool)
         intended = _resample(path, speed, robot.period)
         settle = round(PRESS_ON / robot.period)  # press onto the board before moving

@@ -36,6 +36,9 @@ CAMERA_TARGET = np.array([0.50, 0.0, 0.12])
 RING_BOXES, RING_THICKNESS = 24, 0.003
 
 CONTACT = 'solref="0.004 1" solimp="0.95 0.99 0.001"'
+#: A whiteboard on its stand gives more than the bar (and a marker glides on it): a 5× slower
+#: contact time constant, and its own friction (priority over the bolt's).
+BOARD_CONTACT = 'solref="0.02 1" solimp="0.9 0.95 0.002" priority="1" friction="0.2 0.005 0.0001"'
 
 
 def _vector(values) -> str:
@@ -198,7 +201,7 @@ def _board_xml(board: BoardPlate | None) -> tuple[str, str]:
         f'\n    <material name="{BOARD_NAME}" texture="{BOARD_NAME}" texrepeat="1 1"/>'
     )
     half = _vector(np.asarray(board.size) / 2)
-    contact = f' contype="2" conaffinity="1" {CONTACT}' if board.solid else ""
+    contact = f' contype="2" conaffinity="1" {BOARD_CONTACT}' if board.solid else ""
     body = (
         f'\n    <body name="{BOARD_NAME}" {_frame(board.T_base_plate)}><geom name="{BOARD_NAME}" '
         f'type="plane" size="{half} 0.001" material="{BOARD_NAME}"{contact}/></body>'
