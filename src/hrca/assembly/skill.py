@@ -1,0 +1,165 @@
+"""The insertion skill learned from one demonstration: a pose DMP in the demonstrated hole's
+frame and the tool's end pose relative to that hole, ``T_hole_ee``.
+
+Learning the motion in the hole frame (the demonstration's tool poses ``T_hole_tool =
+T_base_hole⁻¹ · T_base_tool``) makes the skill follow the bar: for a hole found at
+``T_base_hole`` the goal is ``T_base_hole · T_hole_ee`` and the whole movement is carried by
+that frame, so the final approach still runs along the hole's axis when the bar is turned
+(a DMP learned in the base frame only moves its goal, and would approach a turned hole at the
+demonstrated angle).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from hrca.dmp import PoseDMP
+from hrca.errors import InvalidInputError
+from hrca.geometry import Pose, quat_multiply
+from hrca.jsonfile import JsonDocument
+from hrca.recording import Demonstration
+
+#: Tool speed [m/s] above which the demonstration counts as moving (for trimming the rests).
+MOVING_SPEED = 0.002
+#: Rest kept before the first and after the last moving sample [s].
+REST_MARGIN = (0.1, 0.3)
+
+
+@dataclass(frozen=True)
+class SkillPlan:
+    """A movement planned from a skill: times (N,) [s] from its start, tool poses in the base
+    frame positions (N, 3) [m] and quaternions (N, 4) (w, x, y, z), and the goal."""
+
+    times: NDArray
+    positions: NDArray
+    quaternions: NDArray
+    goal: Pose
+
+    def __len__(self) -> int:
+        return int(self.times.shape[0])
+
+    def pose(self, index: int) -> Pose:
+        """T_base_tool of sample `index`."""
+        return Pose.trusted(self.positions[index], self.quaternions[index])
+
+
+class Skill(JsonDocument):
+    """A pose DMP in the hole frame and the demonstrated end pose ``T_hole_ee``.
+
+    Parameters
+    ----------
+    dmp : PoseDMP
+        The movement of the tool in the demonstrated hole's frame.
+    T_hole_ee : Pose
+        The tool's pose at the end of the demonstration, in the hole's frame.
+    source : dict
+        Where it was learned from (file, robot, controller, duration), for the record.
+    """
+
+    FORMAT = "hrca.skill"
+
+    def __init__(self, dmp: PoseDMP, T_hole_ee: Pose, source: dict[str, Any] | None = None):
+        if not isinstance(dmp, PoseDMP) or not isinstance(T_hole_ee, Pose):
+            raise InvalidInputError("a Skill needs a PoseDMP and a Pose T_hole_ee")
+        self.dmp = dmp
+        self.T_hole_ee = T_hole_ee
+        self.source = dict(source or {})
+
+    @classmethod
+    def from_demonstration(
+        cls, demo: Demonstration, n_basis: int = 60, source: dict[str, Any] | None = None
+    ) -> Skill:
+        """Learn from a demonstration file's content: trims the rests at both ends and fits
+        the motion in the frame of `demo.hole`.
+
+        Raises
+        ------
+        InvalidInputError
+            If the demonstration has no hole pose, or does not move.
+        """
+        if demo.hole is None:
+            raise InvalidInputError(
+                "the demonstration has no hole pose (T_base_hole); record it with "
+                "DemonstrationWriter(..., T_base_hole=...) or set_hole()"
+            )
+        keep = _moving_span(demo.times, demo.positions)
+        T_hole_base = demo.hole.inverse()
+        positions = T_hole_base.transform(demo.positions[keep])
+        quaternions = quat_multiply(T_hole_base.quaternion, demo.quaternions[keep])
+        times = demo.times[keep] - demo.times[keep][0]
+        dmp = PoseDMP.fit(times, positions, quaternions, n_basis=n_basis)
+        info = {
+            "robot": demo.metadata.get("robot", ""),
+            "controller": demo.metadata.get("controller", ""),
+            "duration_s": float(times[-1]),
+            "samples": int(times.size),
+        }
+        info.update(source or {})
+        return cls(dmp, Pose(positions[-1], quaternions[-1]), info)
+
+    def goal(self, T_base_hole: Pose) -> Pose:
+        """Where the tool ends for a hole at `T_base_hole`: ``T_base_hole · T_hole_ee``."""
+        return T_base_hole @ self.T_hole_ee
+
+    def plan(
+        self,
+        T_base_tool: Pose,
+        T_base_hole: Pose,
+        dt: float,
+        duration: float | None = None,
+        settle: float = 0.5,
+    ) -> SkillPlan:
+        """The movement from the tool's pose now to the hole at `T_base_hole`, every `dt` [s],
+        over `duration` [s] (default: the demonstration's), held for `settle` [s] at the end;
+        poses in the base frame."""
+        T_hole_base = T_base_hole.inverse()
+        start = T_hole_base @ T_base_tool
+        tau = self.dmp.tau if duration is None else duration
+        trajectory = self.dmp.rollout(start, self.T_hole_ee, duration, dt, tau + settle)
+        positions = T_base_hole.transform(trajectory.positions)
+        quaternions = quat_multiply(T_base_hole.quaternion, trajectory.quaternions)
+        return SkillPlan(trajectory.times, positions, quaternions, self.goal(T_base_hole))
+
+    def to_dict(self) -> dict[str, Any]:
+        """The documented JSON form (docs/file-formats.md)."""
+        return {
+            "format": self.FORMAT,
+            "version": self.VERSION,
+            "frame": "hole",
+            "T_hole_ee": {
+                "position": self.T_hole_ee.position.tolist(),
+                "quaternion_wxyz": self.T_hole_ee.quaternion.tolist(),
+            },
+            "source": self.source,
+            "dmp": self.dmp.to_dict(),
+        }
+
+    @classmethod
+    def from_dict(cls, document: dict[str, Any]) -> Skill:
+        """Inverse of `to_dict`."""
+        if document["frame"] != "hole":
+            raise InvalidInputError(f"skill frame must be 'hole', got {document['frame']!r}")
+        end = document["T_hole_ee"]
+        return cls(
+            PoseDMP.from_dict(document["dmp"]),
+            Pose(end["position"], end["quaternion_wxyz"]),
+            document.get("source", {}),
+        )
+
+
+def _moving_span(times: NDArray, positions: NDArray) -> slice:
+    """The samples from a little before the first to a little after the last one at which the
+    tool moves faster than MOVING_SPEED."""
+    if times.size < 3:
+        raise InvalidInputError(f"the demonstration has only {times.size} samples")
+    speed = np.linalg.norm(np.gradient(positions, times, axis=0), axis=1)
+    moving = np.flatnonzero(speed > MOVING_SPEED)
+    if moving.size == 0:
+        raise InvalidInputError("the tool never moves in the demonstration")
+    first = np.searchsorted(times, times[moving[0]] - REST_MARGIN[0])
+    last = np.searchsorted(times, times[moving[-1]] + REST_MARGIN[1], side="right")
+    return slice(int(first), int(last))

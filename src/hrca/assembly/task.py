@@ -1,0 +1,339 @@
+"""The collaborative assembly as an explicit state machine of the paper's steps, each begun
+or ended by the worker's pedal:
+
+1. WAIT_FOR_BAR: the worker places the bar in the stationary gripper → pedal;
+2. LOCALIZE: one RGB-D frame, the holes found, the target picked (given or at random);
+3. INSERT: the skill rolled out from the tool's pose now to the hole and executed in
+   stiffness mode, the rim's contact absorbed; success checked (depth reached, force within
+   limits);
+4. HOLD: the robot holds the bolt stiffly while the worker adds the second bar and tightens
+   the nut → pedal;
+5. RELEASE: the gripper lets go and the robot retracts along the hole's axis → DONE.
+
+Every failure ends in FAILED with the robot holding still and a message that says why: no
+hole found, the chosen hole not visible, the goal out of reach, the force limit during the
+insertion (the robot first backs off along the axis), a pedal timeout, a stale or broken
+sensor reading. The robot is commanded every cycle while waiting, as a real-time link needs.
+"""
+
+from __future__ import annotations
+
+import enum
+import logging
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+
+from hrca.assembly.skill import Skill
+from hrca.control.motion import straight_line
+from hrca.errors import HrcaError, UnreachablePoseError
+from hrca.geometry import Pose, quat_rotate
+from hrca.hardware.interfaces import (
+    ForceTorqueSensor,
+    RGBDCamera,
+    RGBDFrame,
+    Robot,
+    RobotMode,
+    StepSignal,
+)
+from hrca.vision.localize import HoleDetections
+
+if TYPE_CHECKING:
+    from hrca.hardware.interfaces import Gripper
+
+log = logging.getLogger(__name__)
+
+#: Finds the holes in a frame (the learned or the classical pipeline).
+Detector = Callable[[RGBDFrame], HoleDetections]
+
+
+class Step(enum.Enum):
+    """The task's steps, in order, and its two ends."""
+
+    WAIT_FOR_BAR = "wait_for_bar"
+    LOCALIZE = "localize"
+    INSERT = "insert"
+    HOLD = "hold"
+    RELEASE = "release"
+    DONE = "done"
+    FAILED = "failed"
+
+
+@dataclass(frozen=True)
+class TaskSettings:
+    """How the task runs (SI units).
+
+    pedal_timeout [s]: longest wait for each pedal press; stiffness (6,): the insertion's
+    Cartesian stiffness, tool frame [N/m ×3, N·m/rad ×3]; force_limit [N]: a contact force
+    (change since the start of the insertion) above it aborts the insertion; back_off [m]:
+    how far the tool backs off along the hole's axis then; success_depth [m]: how far below
+    the opening the bolt's tip must end; success_lateral [m]: how far off the axis it may
+    end; duration [s]: the skill's duration (None: the demonstration's); settle [s]: hold at
+    the goal before checking; min_confidence: detections below it are ignored; retract [m]:
+    how far the tool withdraws along the axis after release; max_hold_force [N]: a push on
+    the held bolt above it (the worker leaning on it) is reported.
+    """
+
+    pedal_timeout: float = 60.0
+    stiffness: tuple[float, ...] = (600.0, 600.0, 800.0, 20.0, 20.0, 20.0)
+    force_limit: float = 40.0
+    back_off: float = 0.02
+    success_depth: float = 0.010
+    success_lateral: float = 0.0015
+    duration: float | None = None
+    settle: float = 0.5
+    min_confidence: float = 0.2
+    retract: float = 0.06
+    max_hold_force: float = 100.0
+
+
+@dataclass(frozen=True)
+class StepRecord:
+    """One step as it ran: its name, start and end [s], and what it said."""
+
+    step: str
+    start: float
+    end: float
+    message: str
+
+
+@dataclass
+class TaskOutcome:
+    """How a run ended, with what it saw and did.
+
+    success: the bolt was inserted, held and released; step: the last step (DONE or FAILED);
+    message: why it ended; hole: the target index; T_base_hole: the target as localised;
+    detections: what the camera found; log: the steps; times (N,) [s], commanded and
+    measured tool positions (N, 3) [m] and wrenches (N, 6) [N, N·m, sensor frame] of the
+    insertion; hold_displacement [m]: how far the bolt moved while held.
+    """
+
+    success: bool = False
+    step: Step = Step.WAIT_FOR_BAR
+    message: str = ""
+    hole: int | None = None
+    T_base_hole: Pose | None = None
+    detections: HoleDetections | None = None
+    log: list[StepRecord] = field(default_factory=list)
+    times: NDArray = field(default_factory=lambda: np.zeros(0))
+    commanded: NDArray = field(default_factory=lambda: np.zeros((0, 3)))
+    measured: NDArray = field(default_factory=lambda: np.zeros((0, 3)))
+    wrenches: NDArray = field(default_factory=lambda: np.zeros((0, 6)))
+    hold_displacement: float | None = None
+    final_pose: Pose | None = None
+
+
+class StepFailedError(HrcaError):
+    """A step could not be done; the robot holds."""
+
+
+class AssemblyTask:
+    """The task on one cell: robot, wrist sensor, camera, pedal and (optionally) gripper.
+
+    `on_step(step)` is called when each step begins (the twin's simulated worker listens, to
+    press the pedal and put the parts on as a person would).
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        sensor: ForceTorqueSensor,
+        camera: RGBDCamera,
+        pedal: StepSignal,
+        detector: Detector,
+        skill: Skill,
+        gripper: Gripper | None = None,
+        settings: TaskSettings | None = None,
+        on_step: Callable[[Step], None] | None = None,
+    ) -> None:
+        self.robot, self.sensor, self.camera, self.pedal = robot, sensor, camera, pedal
+        self.gripper = gripper
+        self.detector = detector
+        self.skill = skill
+        self.settings = settings or TaskSettings()
+        self.on_step = on_step or (lambda step: None)
+
+    def run(self, hole: int | None = None, rng: np.random.Generator | None = None) -> TaskOutcome:
+        """Run the task once, for hole `hole` (None: one of those found, drawn with `rng`)."""
+        outcome = TaskOutcome()
+        step = Step.WAIT_FOR_BAR
+        try:
+            self._enter(outcome, step)
+            self._wait_for_pedal("the bar to be placed")
+            self._close(outcome, "bar placed")
+
+            step = Step.LOCALIZE
+            self._enter(outcome, step)
+            self._localize(outcome, hole, rng)
+
+            step = Step.INSERT
+            self._enter(outcome, step)
+            self._insert(outcome)
+
+            step = Step.HOLD
+            self._enter(outcome, step)
+            self._hold(outcome)
+
+            step = Step.RELEASE
+            self._enter(outcome, step)
+            self._release(outcome)
+            outcome.success = True
+            outcome.step = Step.DONE
+            outcome.message = f"hole {outcome.hole}: inserted, held and released"
+            self.on_step(Step.DONE)
+        except (StepFailedError, HrcaError) as error:
+            self.robot.hold()
+            outcome.step = Step.FAILED
+            outcome.message = f"{step.value}: {error}"
+            self._close(outcome, f"failed: {error}")
+            log.warning("assembly failed in %s: %s", step.value, error)
+            self.on_step(Step.FAILED)
+        outcome.final_pose = self.robot.state().tool
+        return outcome
+
+    # -- the steps ---------------------------------------------------------------------------
+
+    def _localize(self, outcome: TaskOutcome, hole: int | None, rng) -> None:
+        frame = self.camera.capture()
+        detections = self.detector(frame)
+        outcome.detections = detections
+        found = {
+            i: h
+            for i, h in detections.by_index().items()
+            if h.confidence >= self.settings.min_confidence and h.T_base_hole is not None
+        }
+        if not found:
+            raise StepFailedError("no hole found in the camera's view")
+        if hole is None:
+            rng = rng or np.random.default_rng()
+            hole = int(rng.choice(sorted(found)))
+        elif not detections.numbered:
+            raise StepFailedError(
+                f"the holes seen could not be numbered, so hole {hole} is unknown"
+            )
+        elif hole not in found:
+            raise StepFailedError(f"hole {hole} is not visible (found: {sorted(found)})")
+        outcome.hole = hole
+        outcome.T_base_hole = found[hole].T_base_hole
+        self._close(outcome, f"{len(found)} holes found; target hole {hole}")
+
+    def _insert(self, outcome: TaskOutcome) -> None:
+        s, robot = self.settings, self.robot
+        T_base_hole = outcome.T_base_hole
+        assert T_base_hole is not None
+        plan = self.skill.plan(robot.state().tool, T_base_hole, robot.period, s.duration, s.settle)
+        robot.set_mode(RobotMode.STIFFNESS, np.asarray(s.stiffness))
+        self.sensor.tare(20)  # forces below are contact forces (the tool's weight tared)
+        times, commanded, measured, wrenches = [], [], [], []
+        try:
+            for k in range(len(plan)):
+                state = robot.command(plan.pose(k))
+                wrench = self.sensor.read()
+                values = wrench.as_array()
+                times.append(state.time)
+                commanded.append(plan.positions[k])
+                measured.append(state.tool.position)
+                wrenches.append(values)
+                if not np.all(np.isfinite(values)) or wrench.saturated:
+                    raise StepFailedError("the F/T reading is broken (NaN or saturated)")
+                force = float(np.linalg.norm(values[:3]))
+                if force > s.force_limit:
+                    self._back_off(T_base_hole)
+                    raise StepFailedError(
+                        f"contact force {force:.1f} N above the {s.force_limit:.0f} N limit; "
+                        f"backed off {1e3 * s.back_off:.0f} mm along the hole's axis"
+                    )
+        except UnreachablePoseError as error:
+            raise StepFailedError(f"the goal is out of reach: {error}") from error
+        finally:
+            outcome.times = np.array(times)
+            outcome.commanded = np.array(commanded).reshape(-1, 3)
+            outcome.measured = np.array(measured).reshape(-1, 3)
+            outcome.wrenches = np.array(wrenches).reshape(-1, 6)
+        depth, lateral = _depth_and_lateral(robot.state().tool.position, T_base_hole)
+        if depth < s.success_depth or lateral > s.success_lateral:
+            self._back_off(T_base_hole)
+            raise StepFailedError(
+                f"not inserted: tip {1e3 * depth:.1f} mm below the opening (need "
+                f"{1e3 * s.success_depth:.0f}), {1e3 * lateral:.2f} mm off the axis"
+            )
+        self._close(outcome, f"inserted {1e3 * depth:.1f} mm, {1e3 * lateral:.2f} mm off axis")
+
+    def _hold(self, outcome: TaskOutcome) -> None:
+        robot = self.robot
+        robot.set_mode(RobotMode.POSITION)
+        held = robot.hold().tool
+        farthest = 0.0
+
+        def watch() -> None:
+            nonlocal farthest
+            farthest = max(farthest, held.distance(robot.state().tool)[0])
+
+        self._wait_for_pedal("the second bar and the nut", held, watch)
+        outcome.hold_displacement = farthest
+        self._close(outcome, f"held; the bolt moved {1e3 * farthest:.3f} mm at most")
+
+    def _release(self, outcome: TaskOutcome) -> None:
+        if self.gripper is not None:
+            self.gripper.release()
+        assert outcome.T_base_hole is not None
+        tool = self.robot.state().tool
+        away = quat_rotate(outcome.T_base_hole.quaternion, [0.0, 0.0, self.settings.retract])
+        self._follow(
+            straight_line(
+                tool, Pose(tool.position + away, tool.quaternion), 0.05, self.robot.period
+            )
+        )
+        self._close(outcome, "released and retracted")
+
+    # -- helpers -----------------------------------------------------------------------------
+
+    def _wait_for_pedal(
+        self, what: str, pose: Pose | None = None, every_cycle: Callable[[], None] | None = None
+    ) -> None:
+        """Hold `pose` (default: where the tool is) cycle by cycle until the pedal is pressed;
+        raises StepFailedError after the timeout."""
+        robot = self.robot
+        pose = pose or robot.hold().tool
+        start = robot.state().time
+        while self.pedal.poll() is None:
+            state = robot.command(pose)
+            if every_cycle is not None:
+                every_cycle()
+            if state.time - start > self.settings.pedal_timeout:
+                raise StepFailedError(
+                    f"no pedal press within {self.settings.pedal_timeout:.0f} s waiting for {what}"
+                )
+
+    def _back_off(self, T_base_hole: Pose) -> None:
+        """Withdraw `back_off` along the hole's axis from where the tool is, slowly."""
+        tool = self.robot.state().tool
+        up = quat_rotate(T_base_hole.quaternion, [0.0, 0.0, self.settings.back_off])
+        goal = Pose(tool.position + up, tool.quaternion)
+        try:
+            self._follow(straight_line(tool, goal, 0.02, self.robot.period))
+        except UnreachablePoseError:
+            log.warning("could not back off; holding where the tool is")
+
+    def _follow(self, poses: list[Pose]) -> None:
+        for pose in poses:
+            self.robot.command(pose)
+
+    def _enter(self, outcome: TaskOutcome, step: Step) -> None:
+        outcome.step = step
+        outcome.log.append(StepRecord(step.value, self.robot.state().time, float("nan"), ""))
+        log.info("assembly step: %s", step.value)
+        self.on_step(step)
+
+    def _close(self, outcome: TaskOutcome, message: str) -> None:
+        last = outcome.log[-1]
+        outcome.log[-1] = StepRecord(last.step, last.start, self.robot.state().time, message)
+
+
+def _depth_and_lateral(tip: NDArray, T_base_hole: Pose) -> tuple[float, float]:
+    """How far [m] the tip (3,) is below the hole's opening along its axis, and off the axis."""
+    local = T_base_hole.inverse().transform(tip)
+    return float(-local[2]), float(np.hypot(local[0], local[1]))
