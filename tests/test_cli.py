@@ -23,8 +23,10 @@ def test_version():
     assert __version__ in result.output
 
 
-def test_demo_writes_a_skill_and_a_plot(tmp_path):
-    result = runner.invoke(app, ["demo", "--out", str(tmp_path), "--goals", "2", "--seed", "3"])
+def test_dmp_demo_writes_a_skill_and_a_plot(tmp_path):
+    result = runner.invoke(
+        app, ["dmp-demo", "--out", str(tmp_path), "--goals", "2", "--seed", "3"]
+    )
     assert result.exit_code == 0, result.output
     assert "Reproduction of the demonstration" in result.output
     skill = json.loads((tmp_path / "dmp_demo_skill.json").read_text())

@@ -37,8 +37,8 @@ def main(
     """hrca: teach a cobot an insertion once, repeat it wherever the parts are."""
 
 
-@app.command()
-def demo(
+@app.command("dmp-demo")
+def dmp_demo(
     out: Annotated[Path, typer.Option(help="Folder for the skill file and the plot.")] = Path(
         "out"
     ),
@@ -79,6 +79,134 @@ def demo(
         )
     console.print(table)
     console.print(f"Skill written to {report.skill_path}, plot to {report.plot_path}")
+
+
+def _twin_table(title: str, runs) -> Table:
+    table = Table(title=title)
+    for column in (
+        "run",
+        "hole",
+        "bar yaw [°]",
+        "found [mm]",
+        "final [mm]",
+        "held [mm]",
+        "outcome",
+    ):
+        table.add_column(column, justify="right")
+    for i, run in enumerate(runs):
+        out = run.outcome
+
+        def mm(value):
+            return "—" if value is None else f"{1000 * value:.3f}"
+
+        table.add_row(
+            str(i),
+            "—" if out.hole is None else str(out.hole),
+            f"{run.bar_yaw_deg:.1f}",
+            mm(run.localization_error),
+            mm(run.final_error),
+            mm(out.hold_displacement),
+            "[green]done[/green]" if out.success else f"[red]{out.message}[/red]",
+        )
+    return table
+
+
+@app.command()
+def demo(
+    out: Annotated[Path, typer.Option(help="Folder for the demonstration, skill and runs.")] = Path(
+        "out"
+    ),
+    runs: Annotated[int, typer.Option(min=1, max=50, help="Assembly runs after teaching.")] = 3,
+    detector: Annotated[
+        str, typer.Option(help="learned (shipped model) or classical.")
+    ] = "learned",
+    seed: Annotated[int, typer.Option(help="First scene seed of the runs.")] = 1,
+) -> None:
+    """The whole story in the twin: teach once with the KTC, learn the skill, then assemble
+    with the bar placed at random and a random hole, the camera and the pedal in the loop."""
+    from hrca.assembly.run_folder import write_run
+    from hrca.assembly.twin import assemble_in_twin
+    from hrca.experiments.generalization import demonstrate_and_learn
+    from hrca.vision.pipeline import make_detector
+
+    try:
+        with console.status("1/3 teaching: the simulated worker guides the robot (KTC)"):
+            skill = demonstrate_and_learn(out)
+        console.print(
+            f"Taught and learned: {skill.source['duration_s']:.1f} s demonstration → "
+            f"{out / 'skill.json'}"
+        )
+        with console.status("2/3 loading the hole detector"):
+            find_holes = make_detector(detector)
+        done = []
+        with console.status("3/3 assembling") as status:
+            for i in range(runs):
+                status.update(f"3/3 assembling: run {i + 1} of {runs}")
+                run = assemble_in_twin(skill, seed + i, find_holes)
+                write_run(out / f"run_{i}", run.outcome, {"scene_seed": run.seed})
+                done.append(run)
+    except (HrcaError, OSError) as error:
+        console.print(f"[red]error:[/red] {error}")
+        raise typer.Exit(1) from error
+    console.print(_twin_table(f"{runs} assemblies in the twin ({detector} detector)", done))
+    ok = sum(run.outcome.success for run in done)
+    console.print(f"{ok}/{runs} assembled. Run folders: {out}/run_*/ (run.json, insertion.png)")
+
+
+@app.command()
+def learn(
+    demonstration: Annotated[Path, typer.Argument(help="Demonstration file (HDF5).")],
+    out: Annotated[Path, typer.Option(help="Skill file to write (JSON).")] = Path("skill.json"),
+    n_basis: Annotated[int, typer.Option(min=6, help="Basis functions per dimension.")] = 60,
+) -> None:
+    """Learn the insertion skill (pose DMP in the hole's frame) from one demonstration."""
+    from hrca.assembly.skill import Skill
+    from hrca.recording import read_demonstration
+
+    try:
+        demo = read_demonstration(demonstration)
+        skill = Skill.from_demonstration(demo, n_basis, {"file": str(demonstration)})
+        skill.save(out)
+    except (HrcaError, OSError) as error:
+        console.print(f"[red]error:[/red] {error}")
+        raise typer.Exit(1) from error
+    console.print(
+        f"Learned from {len(demo)} samples ({skill.source['duration_s']:.1f} s of motion): {out}"
+    )
+
+
+@app.command()
+def assemble(
+    skill_path: Annotated[Path, typer.Option("--skill", help="Skill file (JSON).")],
+    hole: Annotated[str, typer.Option(help="Target hole: 0, 1, 2 or random.")] = "random",
+    backend: Annotated[str, typer.Option(help="Only 'sim' (the MuJoCo twin) so far.")] = "sim",
+    seed: Annotated[int, typer.Option(help="Scene seed (bar placement).")] = 1,
+    detector: Annotated[str, typer.Option(help="learned or classical.")] = "learned",
+    out: Annotated[Path, typer.Option(help="Run folder.")] = Path("out/assembly"),
+) -> None:
+    """One assembly: pedal, localise, insert, hold, release."""
+    from hrca.assembly.run_folder import write_run
+    from hrca.assembly.skill import Skill
+    from hrca.assembly.twin import assemble_in_twin
+    from hrca.vision.pipeline import make_detector
+
+    try:
+        if backend != "sim":
+            raise HrcaError(f"backend {backend!r} is not available for assemble; use 'sim'")
+        if hole != "random" and hole not in ("0", "1", "2"):
+            raise HrcaError(f"hole must be 0, 1, 2 or random, got {hole!r}")
+        skill = Skill.load(skill_path)
+        target = None if hole == "random" else int(hole)
+        with console.status("assembling"):
+            run = assemble_in_twin(skill, seed, make_detector(detector), target)
+        write_run(out, run.outcome, {"scene_seed": seed})
+    except (HrcaError, OSError) as error:
+        console.print(f"[red]error:[/red] {error}")
+        raise typer.Exit(1) from error
+    console.print(_twin_table("Assembly in the twin", [run]))
+    console.print(f"Run folder: {out}")
+    if not run.outcome.success:
+        raise typer.Exit(1)
 
 
 @app.command()
@@ -310,4 +438,43 @@ def experiment_writing(
         f"{100 * results['in_contact']:.0f} % of the time, trace off the letters by "
         f"{e['median']:.2f} mm (median). Written to {out}/strokes.png, force.png, "
         "results.json and report.md"
+    )
+
+
+@experiment_app.command("generalization")
+def experiment_generalization(
+    out: Annotated[Path, typer.Option(help="Folder for the results.")] = Path("out/generalization"),
+    trials: Annotated[int, typer.Option(min=1, max=5000, help="Random placements.")] = 20,
+    detector: Annotated[str, typer.Option(help="learned or classical.")] = "learned",
+    skill_path: Annotated[
+        Path | None, typer.Option("--skill", help="Skill file (default: teach one first).")
+    ] = None,
+) -> None:
+    """The paper's generalisation experiment: one demonstration, random placements and holes."""
+    import time
+
+    from hrca.assembly.skill import Skill
+    from hrca.experiments.generalization import demonstrate_and_learn, generalization_experiment
+
+    start = time.monotonic()
+    try:
+        if skill_path is None:
+            with console.status("teaching the demonstration (KTC, simulated worker)"):
+                skill = demonstrate_and_learn(out)
+        else:
+            skill = Skill.load(skill_path)
+        with console.status("trials") as status:
+
+            def progress(i, run):
+                status.update(
+                    f"trial {i + 1}/{trials}: {'ok' if run.outcome.success else 'failed'}"
+                )
+
+            results = generalization_experiment(skill, trials, out, detector, progress)
+    except (HrcaError, OSError) as error:
+        console.print(f"[red]error:[/red] {error}")
+        raise typer.Exit(1) from error
+    console.print(
+        f"{results['successes']}/{trials} assembled ({100 * results['success_rate']:.1f} %) in "
+        f"{time.monotonic() - start:.0f} s. Written to {out}/results.json and report.md"
     )

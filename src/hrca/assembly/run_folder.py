@@ -1,0 +1,94 @@
+"""The folder a task run writes: run.json (the step log with timestamps, the detections, the
+insertion's trajectory and forces, and the outcome; documented in docs/file-formats.md) and
+insertion.png (tool position and contact force during the insertion)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hrca.assembly.task import TaskOutcome
+from hrca.geometry import Pose
+from hrca.jsonfile import write_json
+
+RUN_FORMAT = "hrca.assembly.run"
+
+
+def _pose(pose: Pose | None) -> dict[str, list[float]] | None:
+    if pose is None:
+        return None
+    return {"position": pose.position.tolist(), "quaternion_wxyz": pose.quaternion.tolist()}
+
+
+def run_document(outcome: TaskOutcome, extra: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The JSON form of a run (SI units, base frame, quaternions w, x, y, z)."""
+    detections = outcome.detections
+    holes = [] if detections is None else detections.holes
+    return {
+        "format": RUN_FORMAT,
+        "version": 1,
+        "success": outcome.success,
+        "step": outcome.step.value,
+        "message": outcome.message,
+        "hole": outcome.hole,
+        "T_base_hole": _pose(outcome.T_base_hole),
+        "final_tool_pose": _pose(outcome.final_pose),
+        "hold_displacement_m": outcome.hold_displacement,
+        "steps": [
+            {"step": r.step, "start_s": r.start, "end_s": r.end, "message": r.message}
+            for r in outcome.log
+        ],
+        "detections": {
+            "numbered": None if detections is None else detections.numbered,
+            "holes": [
+                {
+                    "index": h.index,
+                    "T_base_hole": _pose(h.T_base_hole),
+                    "radius_m": h.radius,
+                    "confidence": h.confidence,
+                    "rms_residual_m": h.rms_residual,
+                }
+                for h in holes
+            ],
+            "misses": [] if detections is None else [m.reason for m in detections.misses],
+        },
+        "insertion": {
+            "times_s": outcome.times.tolist(),
+            "commanded_m": outcome.commanded.tolist(),
+            "measured_m": outcome.measured.tolist(),
+            "wrench_sensor": outcome.wrenches.tolist(),
+        },
+        **(extra or {}),
+    }
+
+
+def write_run(out_dir: Path, outcome: TaskOutcome, extra: dict[str, Any] | None = None) -> None:
+    """Write DIR/run.json and, if the insertion started, DIR/insertion.png."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    write_json(out_dir / "run.json", run_document(outcome, extra))
+    if outcome.times.size:
+        _plot(out_dir / "insertion.png", outcome)
+
+
+def _plot(path: Path, outcome: TaskOutcome) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib import pyplot as plt
+
+    t = outcome.times - outcome.times[0]
+    figure, (top, bottom) = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
+    for k, name in enumerate("xyz"):
+        top.plot(t, 1000 * outcome.measured[:, k], label=f"{name} measured")
+        top.plot(t, 1000 * outcome.commanded[:, k], "--", lw=0.8, label=f"{name} commanded")
+    top.set_ylabel("tool position [mm]")
+    top.legend(ncol=3, fontsize=7)
+    bottom.plot(t, np.linalg.norm(outcome.wrenches[:, :3], axis=1), "k", lw=0.8)
+    bottom.set_ylabel("contact force [N]")
+    bottom.set_xlabel("time [s]")
+    top.set_title(f"Insertion into hole {outcome.hole}: {outcome.message}", fontsize=9)
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)

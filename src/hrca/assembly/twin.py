@@ -1,0 +1,92 @@
+"""One assembly in the MuJoCo twin: a randomised bar placement, the simulated worker on the
+pedal and the parts, the simulated camera and the chosen detector in the loop, and the
+ground truth to score the run against (never given to the task)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from hrca.assembly.skill import Skill
+from hrca.assembly.task import AssemblyTask, Detector, TaskOutcome, TaskSettings
+from hrca.geometry import quat_rotate
+from hrca.sim.camera import SimRGBDCamera
+from hrca.sim.cell import SimCell
+from hrca.sim.ft_sensor import SimForceTorqueSensor
+from hrca.sim.pedal import SimStepSignal
+from hrca.sim.robot import SimRobot
+from hrca.sim.scene import PlacementRanges, sample_scene
+from hrca.sim.worker import SimulatedWorker
+
+
+@dataclass(frozen=True)
+class TwinRun:
+    """A run in the twin and its score: the outcome, the scene's seed, the bar's yaw [deg],
+    the localisation error of the target hole [m] and the tip's distance from the
+    demonstrated end pose at the true hole [m] after the insertion (None where the run did
+    not get that far), and the angle [deg] between the final approach and the hole's axis."""
+
+    outcome: TaskOutcome
+    seed: int
+    bar_yaw_deg: float
+    localization_error: float | None
+    final_error: float | None
+    approach_angle_deg: float | None
+
+
+def assemble_in_twin(
+    skill: Skill,
+    seed: int,
+    detector: Detector,
+    hole: int | None = None,
+    settings: TaskSettings | None = None,
+    ranges: PlacementRanges | None = None,
+) -> TwinRun:
+    """Place the bar from `seed` (within `ranges`), run the task for `hole` (None: at random,
+    drawn from the seed) and score it against the scene's ground truth."""
+    scene = sample_scene(seed, ranges)
+    cell = SimCell(scene)
+    rng = np.random.default_rng(seed)
+    with (
+        SimRobot(cell) as robot,
+        SimForceTorqueSensor(cell, rng) as sensor,
+        SimRGBDCamera(cell, rng) as camera,
+        SimStepSignal(cell) as pedal,
+    ):
+        worker = SimulatedWorker(cell, pedal)
+        task = AssemblyTask(
+            robot,
+            sensor,
+            camera,
+            pedal,
+            detector,
+            skill,
+            settings=settings,
+            on_step=lambda step: worker.on_step(step.value),
+        )
+        outcome = task.run(hole, rng)
+    yaw = float(
+        np.degrees(2.0 * np.arctan2(scene.T_base_bar.quaternion[3], scene.T_base_bar.quaternion[0]))
+    )
+    localization = final = approach = None
+    if outcome.hole is not None and outcome.T_base_hole is not None:
+        truth = scene.hole_poses()[outcome.hole]
+        localization = float(np.linalg.norm(outcome.T_base_hole.position - truth.position))
+        if outcome.measured.shape[0] > 1:
+            final = float(np.linalg.norm(outcome.measured[-1] - skill.goal(truth).position))
+            approach = _approach_angle(outcome.measured, quat_rotate(truth.quaternion, [0, 0, 1.0]))
+    return TwinRun(outcome, seed, yaw, localization, final, approach)
+
+
+def _approach_angle(positions: np.ndarray, axis: np.ndarray, length: float = 0.01) -> float | None:
+    """Angle [deg] between the hole's axis and the tip's path over its last `length` [m]
+    before the end of the insertion."""
+    end = positions[-1]
+    travelled = np.linalg.norm(positions - end, axis=1)
+    before = np.flatnonzero(travelled >= length)
+    if before.size == 0:
+        return None
+    direction = end - positions[before[-1]]
+    cosine = float(-(direction @ axis) / np.linalg.norm(direction))
+    return float(np.degrees(np.arccos(np.clip(cosine, -1.0, 1.0))))

@@ -1,0 +1,120 @@
+"""The paper's generalisation experiment in the twin: one demonstration at one bar placement,
+then trials with the bar placed at random (within the range where the camera sees all holes)
+and a random hole of three, with the vision pipeline in the loop."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hrca.assembly.skill import Skill
+from hrca.assembly.twin import TwinRun, assemble_in_twin
+from hrca.errors import HrcaError
+from hrca.experiments.ktc import teach
+from hrca.jsonfile import write_json
+from hrca.recording import read_demonstration
+from hrca.vision.pipeline import make_detector
+
+#: Seeds of the trials' scenes start here (the demonstration's scene is seed 0).
+FIRST_TRIAL_SEED = 1000
+
+
+def demonstrate_and_learn(out_dir: Path, scene_seed: int = 0, person_seed: int = 100) -> Skill:
+    """Teach the insertion once with the KTC (the simulated person, scene `scene_seed`),
+    record it to DIR/demo.h5, learn the skill and save it to DIR/skill.json."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    run = teach("ktc", scene_seed, person_seed, out_dir / "demo.h5")
+    if not run.inserted:
+        raise HrcaError(f"the demonstration did not end inserted (stop: {run.stop})")
+    skill = Skill.from_demonstration(
+        read_demonstration(out_dir / "demo.h5"), source={"file": "demo.h5"}
+    )
+    skill.save(out_dir / "skill.json")
+    return skill
+
+
+def trial_record(run: TwinRun) -> dict[str, Any]:
+    """One trial's row of results.json (errors in mm, None where not reached)."""
+
+    def mm(value: float | None) -> float | None:
+        return None if value is None else 1000.0 * value
+
+    return {
+        "seed": run.seed,
+        "hole": run.outcome.hole,
+        "success": run.outcome.success,
+        "message": run.outcome.message,
+        "localization_error_mm": mm(run.localization_error),
+        "final_error_mm": mm(run.final_error),
+        "approach_angle_deg": run.approach_angle_deg,
+        "hold_displacement_mm": mm(run.outcome.hold_displacement),
+        "bar_yaw_deg": run.bar_yaw_deg,
+    }
+
+
+def generalization_experiment(
+    skill: Skill,
+    trials: int,
+    out_dir: Path,
+    detector: str = "learned",
+    progress: Callable[[int, TwinRun], None] | None = None,
+) -> dict[str, Any]:
+    """`trials` assemblies at random placements and holes; writes DIR/results.json and
+    DIR/report.md and returns the results."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    find_holes = make_detector(detector)
+    rows = []
+    for i in range(trials):
+        run = assemble_in_twin(skill, FIRST_TRIAL_SEED + i, find_holes)
+        rows.append(trial_record(run))
+        if progress is not None:
+            progress(i, run)
+    successes = sum(row["success"] for row in rows)
+    results = {
+        "format": "hrca.experiment.generalization",
+        "version": 1,
+        "detector": detector,
+        "trials": trials,
+        "successes": successes,
+        "success_rate": successes / trials,
+        "per_trial": rows,
+    }
+    write_json(out_dir / "results.json", results)
+    (out_dir / "report.md").write_text(report(results), encoding="utf-8")
+    return results
+
+
+def _summary(values: list[float | None]) -> str:
+    present = np.array([v for v in values if v is not None], dtype=float)
+    if present.size == 0:
+        return "—"
+    return f"median {np.median(present):.3f}, max {present.max():.3f}"
+
+
+def report(results: dict[str, Any]) -> str:
+    """The Markdown report, beside the paper's 20/20."""
+    rows = results["per_trial"]
+    failures = [r for r in rows if not r["success"]]
+    lines = [
+        "# Generalisation: one demonstration, random bar placements and holes",
+        "",
+        f"{results['trials']} trials in the MuJoCo twin, the {results['detector']} detector in "
+        "the loop (not ground truth); the figures come from hrca's models.",
+        "",
+        f"- success: {results['successes']}/{results['trials']} "
+        f"({100 * results['success_rate']:.1f} %; paper: 20/20)",
+        f"- localisation error [mm]: {_summary([r['localization_error_mm'] for r in rows])}",
+        f"- final tip error [mm]: {_summary([r['final_error_mm'] for r in rows])}",
+        f"- final approach off the hole axis [deg]: "
+        f"{_summary([r['approach_angle_deg'] for r in rows])}",
+        f"- bolt moved while held [mm]: {_summary([r['hold_displacement_mm'] for r in rows])}",
+        f"- bar yaw [deg]: {min(r['bar_yaw_deg'] for r in rows):.1f} to "
+        f"{max(r['bar_yaw_deg'] for r in rows):.1f}",
+    ]
+    if failures:
+        lines += ["", "Failures:", ""]
+        lines += [f"- seed {r['seed']}, hole {r['hole']}: {r['message']}" for r in failures]
+    return "\n".join(lines) + "\n"
