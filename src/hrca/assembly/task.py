@@ -28,6 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hrca.assembly.skill import Skill
+from hrca.control.admittance import SafetyLimits
 from hrca.control.motion import straight_line
 from hrca.errors import HrcaError, UnreachablePoseError
 from hrca.geometry import Pose, quat_rotate
@@ -73,8 +74,9 @@ class TaskSettings:
     the opening the bolt's tip must end; success_lateral [m]: how far off the axis it may
     end; duration [s]: the skill's duration (None: the demonstration's); settle [s]: hold at
     the goal before checking; min_confidence: detections below it are ignored; retract [m]:
-    how far the tool withdraws along the axis after release; max_hold_force [N]: a push on
-    the held bolt above it (the worker leaning on it) is reported.
+    how far the tool withdraws along the axis after release; workspace (2, 3) [m]: the box
+    (base frame, lower and upper corner) the whole planned movement must stay in, where the
+    arm reaches with the bolt pointing down.
     """
 
     pedal_timeout: float = 60.0
@@ -87,7 +89,9 @@ class TaskSettings:
     settle: float = 0.5
     min_confidence: float = 0.2
     retract: float = 0.06
-    max_hold_force: float = 100.0
+    workspace: tuple[tuple[float, float, float], tuple[float, float, float]] = (
+        SafetyLimits().workspace
+    )
 
 
 @dataclass(frozen=True)
@@ -225,6 +229,15 @@ class AssemblyTask:
         T_base_hole = outcome.T_base_hole
         assert T_base_hole is not None
         plan = self.skill.plan(robot.state().tool, T_base_hole, robot.period, s.duration, s.settle)
+        low, high = np.array(s.workspace)
+        outside = np.any((plan.positions < low) | (plan.positions > high), axis=1)
+        if outside.any():
+            where = 1000 * plan.positions[int(np.argmax(outside))]
+            raise StepFailedError(
+                f"the goal is out of reach: the movement leaves the workspace box "
+                f"{np.round(1000 * low).tolist()}–{np.round(1000 * high).tolist()} mm at "
+                f"{np.round(where).tolist()} mm"
+            )
         robot.set_mode(RobotMode.STIFFNESS, np.asarray(s.stiffness))
         self.sensor.tare(20)  # forces below are contact forces (the tool's weight tared)
         times, commanded, measured, wrenches = [], [], [], []
