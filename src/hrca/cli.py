@@ -478,3 +478,89 @@ def experiment_generalization(
         f"{results['successes']}/{trials} assembled ({100 * results['success_rate']:.1f} %) in "
         f"{time.monotonic() - start:.0f} s. Written to {out}/results.json and report.md"
     )
+
+
+@app.command()
+def detect(
+    backend: Annotated[str, typer.Option(help="Only 'sim' (the MuJoCo twin) so far.")] = "sim",
+    seed: Annotated[int, typer.Option(help="Scene seed (bar placement).")] = 0,
+    live: Annotated[bool, typer.Option(help="Track while the worker moves the bar.")] = False,
+    duration: Annotated[float, typer.Option(help="Length of the live run [s].")] = 5.0,
+    detector: Annotated[str, typer.Option(help="learned or classical.")] = "learned",
+    out: Annotated[Path, typer.Option(help="Folder for the overlay image.")] = Path("out/detect"),
+) -> None:
+    """Hole poses in a camera frame (with an overlay image), or tracked at the detector's
+    rate while the bar is carried about (--live)."""
+    from PIL import Image
+
+    from hrca.experiments.tracking import detect_frame, track_handover
+    from hrca.sim.camera import SimRGBDCamera
+    from hrca.sim.cell import SimCell
+    from hrca.vision.overlay import draw_detections
+    from hrca.vision.pipeline import make_detector
+
+    try:
+        if backend != "sim":
+            raise HrcaError(f"backend {backend!r} is not available for detect; use 'sim'")
+        find_holes = make_detector(detector)
+        cell = SimCell.from_seed(seed)
+        out.mkdir(parents=True, exist_ok=True)
+        with SimRGBDCamera(cell, np.random.default_rng(seed)) as camera:
+            if live:
+                with console.status("tracking while the bar is carried"):
+                    result = track_handover(cell, camera, find_holes, duration)
+                shot = result.last
+            else:
+                shot = detect_frame(cell, camera, find_holes)
+        Image.fromarray(draw_detections(shot.frame, shot.detections)).save(out / "overlay.png")
+    except (HrcaError, OSError) as error:
+        console.print(f"[red]error:[/red] {error}")
+        raise typer.Exit(1) from error
+    table = Table(title=f"Holes found ({detector}), base frame")
+    for column in ("hole", "x [mm]", "y [mm]", "z [mm]", "confidence", "error [mm]"):
+        table.add_column(column, justify="right")
+    for hole in shot.detections.holes:
+        x, y, z = 1000 * hole.T_base_hole.position
+        error = shot.errors.get(hole.index)
+        table.add_row(
+            "?" if hole.index is None else str(hole.index),
+            f"{x:.2f}",
+            f"{y:.2f}",
+            f"{z:.2f}",
+            f"{hole.confidence:.2f}",
+            "—" if error is None else f"{1000 * error:.3f}",
+        )
+    console.print(table)
+    if live:
+        console.print(
+            f"Tracked {result.frames} frames in {result.wall:.1f} s ({result.rate:.1f} Hz); "
+            f"centre error median {1000 * result.median_error:.3f} mm, worst "
+            f"{1000 * result.worst_error:.3f} mm; all holes found in "
+            f"{100 * result.all_found:.0f} % of the frames"
+        )
+    else:
+        console.print(f"Detection took {1000 * shot.latency:.0f} ms")
+    console.print(f"Overlay: {out / 'overlay.png'}")
+
+
+@experiment_app.command("detection-range")
+def experiment_detection_range(
+    out: Annotated[Path, typer.Option(help="Folder for the results.")] = Path(
+        "out/detection_range"
+    ),
+    scenes: Annotated[int, typer.Option(min=1, max=100, help="Placements per angle.")] = 5,
+) -> None:
+    """Per-hole detection rate and 3-D error against the bar's rotation, learned and
+    classical side by side."""
+    from hrca.experiments.detection_range import detection_range_experiment
+
+    try:
+        with console.status("rendering and detecting") as status:
+            detection_range_experiment(
+                out, scenes=scenes, progress=lambda a: status.update(f"angle {a:g}° done")
+            )
+    except (HrcaError, OSError) as error:
+        console.print(f"[red]error:[/red] {error}")
+        raise typer.Exit(1) from error
+    console.print((out / "report.md").read_text(encoding="utf-8"))
+    console.print(f"Written to {out}/results.json, report.md and detection_range.png")

@@ -1,0 +1,98 @@
+"""Hole detection on a single frame, and tracked while the worker moves the bar (the paper's
+hand-over figure), in the twin: frames are rendered, detected and scored against the ground
+truth as fast as the detector runs."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from hrca.assembly.task import Detector
+from hrca.geometry import Pose, quat_exp, quat_multiply
+from hrca.hardware.interfaces import RGBDFrame
+from hrca.sim.camera import SimRGBDCamera
+from hrca.sim.carry import hole_poses_now, move_bar
+from hrca.sim.cell import SimCell
+from hrca.vision.localize import HoleDetections
+
+
+@dataclass(frozen=True)
+class DetectedFrame:
+    """One frame: what was found, the truth (T_base_hole of each hole), the centre error of
+    each found hole by index [m], and how long detection took [s]."""
+
+    frame: RGBDFrame
+    detections: HoleDetections
+    truth: list[Pose]
+    errors: dict[int, float]
+    latency: float
+
+
+def detect_frame(cell: SimCell, camera: SimRGBDCamera, detector: Detector) -> DetectedFrame:
+    """Capture a frame of `cell`, find its holes, score them."""
+    frame = camera.capture()
+    start = time.perf_counter()
+    detections = detector(frame)
+    latency = time.perf_counter() - start
+    truth = hole_poses_now(cell)
+    errors = {
+        i: float(np.linalg.norm(h.T_base_hole.position - truth[i].position))
+        for i, h in detections.by_index().items()
+        if h.T_base_hole is not None and i < len(truth)
+    }
+    return DetectedFrame(frame, detections, truth, errors, latency)
+
+
+@dataclass(frozen=True)
+class TrackingResult:
+    """The hand-over: frames processed, wall time [s], frame rate [Hz], per-frame times [s of
+    the carry], median and worst centre errors [m] of the holes found, and the share of
+    frames in which all holes were found."""
+
+    frames: int
+    wall: float
+    rate: float
+    times: NDArray
+    median_error: float
+    worst_error: float
+    all_found: float
+    last: DetectedFrame
+
+
+def track_handover(
+    cell: SimCell, camera: SimRGBDCamera, detector: Detector, duration: float = 3.0
+) -> TrackingResult:
+    """The worker carries the bar 6 cm sideways and back, turning it by up to 10°, over
+    `duration` [s] of wall time; every frame the detector can take is scored."""
+    start_pose = cell.scene.T_base_fixture()
+    errors, times, complete = [], [], []
+    start = time.perf_counter()
+    last = None
+    while (elapsed := time.perf_counter() - start) < duration:
+        phase = np.sin(np.pi * elapsed / duration)  # out and back
+        turn = quat_exp([0.0, 0.0, 0.5 * np.radians(10.0 * phase)])
+        shift = np.array([0.0, -0.06 * phase, 0.0])
+        move_bar(
+            cell,
+            Pose(start_pose.position + shift, quat_multiply(turn, start_pose.quaternion)),
+        )
+        last = detect_frame(cell, camera, detector)
+        errors.extend(last.errors.values())
+        complete.append(len(last.errors) == len(last.truth))
+        times.append(elapsed)
+    wall = time.perf_counter() - start
+    assert last is not None
+    found = np.array(errors) if errors else np.array([np.nan])
+    return TrackingResult(
+        len(times),
+        wall,
+        len(times) / wall,
+        np.array(times),
+        float(np.median(found)),
+        float(np.max(found)),
+        float(np.mean(complete)),
+        last,
+    )
