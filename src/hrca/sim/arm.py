@@ -54,8 +54,11 @@ class ToolGeometry:
     """The tool: F/T sensor puck, two-finger gripper and the bolt it holds (SI units).
 
     The bolt is a peg of `peg_radius` whose tip has a `chamfer` × 45° chamfer; `peg_length`
-    sticks out of the fingers. The tool centre point (TCP) is the centre of the tip face; the
-    tool z axis runs along the bolt, out of the tool.
+    sticks out of the fingers. A collar of `collar_radius` × `collar_thickness` sits with its
+    face `collar_height` above the tip, past the 15 mm the skills insert, so that a released
+    bolt seats on the bar instead of falling through the hole; it has no mass of its own (the
+    bolt's `peg_mass` and its centre of mass are as without it). The tool centre point (TCP)
+    is the centre of the tip face; the tool z axis runs along the bolt, out of the tool.
     """
 
     sensor_radius: float = 0.040
@@ -69,6 +72,9 @@ class ToolGeometry:
     peg_length: float = 0.045
     peg_mass: float = 0.03
     chamfer: float = 0.001
+    collar_radius: float = 0.0065
+    collar_thickness: float = 0.003
+    collar_height: float = 0.017
 
     @property
     def flange_to_tcp(self) -> float:
@@ -101,7 +107,8 @@ def arm_xml(tool: ToolGeometry) -> str:
     """The arm's <body> tree, to go under <worldbody>, and nothing else.
 
     Bodies: link1..link6, ft_sensor, gripper; sites: ft (sensor measuring face, in the
-    gripper body), tcp (tool centre point).
+    gripper body), tcp (tool centre point: where the held bolt's tip is, in the gripper body).
+    The bolt is a body of its own (`bolt_xml`), held by a weld (`grip_weld_xml`).
     """
     joint = 'damping="{d}" armature="{a}" range="{lo:.12f} {hi:.12f}" limited="true"'
 
@@ -112,9 +119,7 @@ def arm_xml(tool: ToolGeometry) -> str:
 
     s_h, g_h = tool.sensor_height, tool.gripper_height
     finger_z = s_h + g_h + tool.finger_length / 2
-    peg_top = s_h + g_h - 0.01
     tcp = tool.flange_to_tcp
-    shaft_length = tcp - TIP_LENGTH - peg_top
     return f"""
     <body name="base" pos="0 0 0">
       <geom name="base" type="cylinder" size="0.09 0.06" pos="0 0 0.06" class="link"/>
@@ -154,11 +159,6 @@ def arm_xml(tool: ToolGeometry) -> str:
                             size="0.008 0.006 {tool.finger_length / 2}"
                             pos="0 {-tool.peg_radius - 0.006} {finger_z - s_h}"
                             mass="{tool.finger_mass}" class="finger"/>
-                      <geom name="peg" type="cylinder" size="{tool.peg_radius} {shaft_length / 2}"
-                            pos="0 0 {peg_top - s_h + shaft_length / 2}"
-                            mass="{tool.peg_mass * 0.95}" class="peg"/>
-                      <geom name="peg_tip" type="mesh" mesh="peg_tip" pos="0 0 {tcp - s_h}"
-                            mass="{tool.peg_mass * 0.05}" class="peg"/>
                       <site name="tcp" pos="0 0 {tcp - s_h}" size="0.003"/>
                     </body>
                   </body>
@@ -169,6 +169,51 @@ def arm_xml(tool: ToolGeometry) -> str:
         </body>
       </body>
     </body>"""
+
+
+#: Weld of the bolt to the gripper: the stiffest reference MuJoCo keeps stable at 1 ms steps
+#: (time constant 2 steps, critically damped) and the largest impedance (0.9999), so that
+#: under tens of N the bolt stays within 1e-6 m of the fingers.
+GRIP_SOLREF = "0.002 1"
+GRIP_SOLIMP = "0.9999 0.9999 0.001"
+
+
+def bolt_xml(tool: ToolGeometry) -> str:
+    """The bolt as a free <body> (to go under <worldbody>, after the arm, so that the arm's
+    joints stay the first six of qpos and qvel).
+
+    Body frame: origin at the centre of the tip face, z along the bolt away from the gripper
+    (the tool frame while held); site bolt_tip there. Geoms peg (shaft) and peg_tip
+    (chamfered tip), `peg_mass` in all, and the massless peg_collar. `SimCell.reset` puts
+    the body in the fingers.
+    """
+    s_h, g_h = tool.sensor_height, tool.gripper_height
+    tcp = tool.flange_to_tcp
+    peg_top = s_h + g_h - 0.01  # 10 mm up into the gripper
+    shaft_length = tcp - TIP_LENGTH - peg_top
+    c = tool.collar_thickness
+    return f"""
+    <body name="bolt" pos="0 0 0">
+      <freejoint name="bolt"/>
+      <geom name="peg" type="cylinder" size="{tool.peg_radius} {shaft_length / 2}"
+            pos="0 0 {peg_top - tcp + shaft_length / 2}" mass="{tool.peg_mass * 0.95}"
+            class="peg"/>
+      <geom name="peg_tip" type="mesh" mesh="peg_tip" mass="{tool.peg_mass * 0.05}"
+            class="peg"/>
+      <geom name="peg_collar" type="cylinder" size="{tool.collar_radius} {c / 2}"
+            pos="0 0 {-tool.collar_height - c / 2}" mass="0" class="peg"/>
+      <site name="bolt_tip" size="0.003"/>
+    </body>"""
+
+
+def grip_weld_xml(tool: ToolGeometry) -> str:
+    """The <weld> (to go under <equality>) that holds the bolt in the gripper, its tip at the
+    tcp site; `SimGripper` turns it off and on."""
+    z = tool.flange_to_tcp - tool.sensor_height
+    return (
+        f'<weld name="grip" body1="gripper" body2="bolt" relpose="0 0 {z} 1 0 0 0" '
+        f'solref="{GRIP_SOLREF}" solimp="{GRIP_SOLIMP}"/>'
+    )
 
 
 def actuators_xml() -> str:

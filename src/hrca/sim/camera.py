@@ -322,7 +322,7 @@ def semantic_labels(model: mujoco.MjModel) -> SemanticLabels:
             label = "bar"
         elif name.startswith("fixture_"):
             label = "fixture"
-        elif name in ("peg", "peg_tip"):
+        elif name in ("peg", "peg_tip", "peg_collar"):
             label = "peg"
         elif name in ("gripper", "ft_sensor") or name.startswith("finger_"):
             label = "gripper"

@@ -52,6 +52,15 @@ class SimCell:
         )
         self.tcp_site = self.model.site("tcp").id
         self.gripper_body = self.model.body("gripper").id
+        self.bolt_body = self.model.body("bolt").id
+        self.bolt_tip_site = self.model.site("bolt_tip").id
+        self.grip_weld = self.model.equality("grip").id
+        bolt_joint = self.model.joint("bolt").id
+        self._bolt_qpos = int(self.model.jnt_qposadr[bolt_joint])
+        self._bolt_dof = int(self.model.jnt_dofadr[bolt_joint])
+        self._bolt_weight = -self.model.body_mass[self.bolt_body] * self.model.opt.gravity
+        self._bolt_load = np.zeros(self.model.nv)
+        self._grip_relpose = self.model.eq_data[self.grip_weld].copy()
         self._listeners: list[Callable[[], None]] = []
         self._push = np.zeros(6)
         self._pushing = False
@@ -73,14 +82,26 @@ class SimCell:
         return float(self.data.time)
 
     def reset(self, joints: NDArray | None = None) -> None:
-        """Back to t = 0 with the arm at rest at `joints` (default: home, tool down)."""
+        """Back to t = 0 with the arm at rest at `joints` (default: home, tool down) and the
+        bolt held in the gripper."""
+        self.model.eq_data[self.grip_weld] = self._grip_relpose
         mujoco.mj_resetData(self.model, self.data)
         if joints is None:
             joints = self.ik.solve(HOME, READY)
         self.data.qpos[: len(JOINT_NAMES)] = joints
         self.data.ctrl[: len(JOINT_NAMES)] = joints
+        mujoco.mj_kinematics(self.model, self.data)
+        held = self.tool_pose()
+        self.data.qpos[self._bolt_qpos : self._bolt_qpos + 7] = np.concatenate(
+            (held.position, held.quaternion)
+        )
         mujoco.mj_forward(self.model, self.data)
         self.push(np.zeros(3))
+
+    @property
+    def bolt_held(self) -> bool:
+        """Whether the gripper's weld holds the bolt."""
+        return bool(self.data.eq_active[self.grip_weld])
 
     def on_step(self, listener: Callable[[], None]) -> None:
         """Call `listener()` after every physics step (sensors sample there)."""
@@ -91,6 +112,7 @@ class SimCell:
         those of the new state (mj_step leaves them one step behind)."""
         for _ in range(n):
             self._apply_push()
+            self._carry_bolt()
             mujoco.mj_step(self.model, self.data)
             for listener in self._listeners:
                 listener()
@@ -105,10 +127,21 @@ class SimCell:
         self.step(max(0, int(np.ceil((time - self.time) / self.timestep - 1e-6))))
 
     def tool_pose(self) -> Pose:
-        """T_base_tool: the TCP (centre of the bolt's tip), z along the bolt out of the tool."""
+        """T_base_tool: the TCP of the gripper, z along the bolt out of the tool. It is where
+        the centre of the held bolt's tip is (to the weld's ~1e-6 m); after a release it stays
+        the gripper's point, so the robot is commanded the same way with or without the
+        bolt."""
+        return self._site_pose(self.tcp_site)
+
+    def bolt_pose(self) -> Pose:
+        """Ground truth T_base_bolt: the centre of the bolt's tip face, z along the bolt away
+        from its head; equal to `tool_pose()` while held (for tests and evaluation only)."""
+        return self._site_pose(self.bolt_tip_site)
+
+    def _site_pose(self, site: int) -> Pose:
         quaternion = np.empty(4)
-        mujoco.mju_mat2Quat(quaternion, self.data.site_xmat[self.tcp_site])
-        return Pose.trusted(self.data.site_xpos[self.tcp_site], quaternion)
+        mujoco.mju_mat2Quat(quaternion, self.data.site_xmat[site])
+        return Pose.trusted(self.data.site_xpos[site], quaternion)
 
     def push(self, force: NDArray, torque: NDArray | None = None) -> None:
         """Apply a force (3,) [N] at the TCP and a torque (3,) [N·m], both in the base frame,
@@ -126,6 +159,27 @@ class SimCell:
         arm = self.data.site_xpos[self.tcp_site] - self.data.xipos[self.gripper_body]
         self.data.xfrc_applied[self.gripper_body, :3] = force
         self.data.xfrc_applied[self.gripper_body, 3:] = torque + cross(arm, force)
+
+    def _carry_bolt(self) -> None:
+        """While held, the arm's gravity compensation carries the bolt too (as it carried the
+        bolt when it was part of the gripper): the bolt's weight, lifted at its centre of mass
+        through the gripper's joints (arm joint torques in qfrc_applied). The weight itself
+        still reaches the F/T sensor through the weld."""
+        load = self._bolt_load
+        load[:] = 0.0
+        if self.bolt_held:
+            mujoco.mj_comPos(self.model, self.data)
+            point = self.data.xipos[self.bolt_body]
+            mujoco.mj_applyFT(
+                self.model,
+                self.data,
+                self._bolt_weight,
+                np.zeros(3),
+                point,
+                self.gripper_body,
+                load,
+            )
+        self.data.qfrc_applied[:] = load
 
     def hole_tool_pose(self, hole: int, height: float = 0.0) -> Pose:
         """Ground truth: the tool pose with the bolt tip `height` [m] above the opening of

@@ -4,8 +4,9 @@ RGB-D camera, lights, and the target frame of the Cartesian spring. Built as tex
 
 Contact settings follow what keeps a pushed peg stable here (DESIGN.md, simulation facts):
 1 ms steps, implicitfast, Newton, elliptic cones, solref 0.004 1, solimp 0.95 0.99 0.001.
-Each hole is a ring of 24 boxes; the bolt has a chamfered tip; the bolt is part of the gripper
-body (welded), since friction grasps creep.
+Each hole is a ring of 24 boxes; the bolt has a chamfered tip; the bolt is a free body that
+the gripper holds by a stiff weld (an equality constraint, since friction grasps creep) and
+lets go of by turning the weld off (`hrca.sim.gripper`).
 
 Off by default, a flat calibration plate (`BoardPlate`) can stand in the cell for camera
 calibration: a textured, visual-only rectangle whose image `paint_board` writes into the
@@ -23,7 +24,14 @@ from numpy.typing import NDArray
 
 from hrca.errors import InvalidInputError
 from hrca.geometry import Pose
-from hrca.sim.arm import ToolGeometry, actuators_xml, arm_xml, chamfered_peg_tip
+from hrca.sim.arm import (
+    ToolGeometry,
+    actuators_xml,
+    arm_xml,
+    bolt_xml,
+    chamfered_peg_tip,
+    grip_weld_xml,
+)
 from hrca.sim.scene import BarGeometry, Scene
 
 TIMESTEP = 0.001
@@ -271,7 +279,11 @@ def cell_xml(
     </body>{board_body}
     <body name="target" mocap="true"><site name="target" size="0.004" rgba="0 1 0 0.3"/></body>
     {arm_xml(tool)}
+    {bolt_xml(tool)}
   </worldbody>
+  <equality>
+    {grip_weld_xml(tool)}
+  </equality>
   <actuator>
     {actuators_xml()}
   </actuator>
