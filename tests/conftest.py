@@ -16,3 +16,11 @@ def rng() -> np.random.Generator:
 def demo() -> Demonstration:
     """The 4 s, 2000-sample 6-DoF demonstration of the acceptance tests."""
     return synthetic_demonstration(np.random.default_rng(7), duration=4.0, n_samples=2000)
+
+
+@pytest.fixture(scope="session")
+def skill(tmp_path_factory):
+    """The insertion skill taught once with the KTC by the simulated person in scene 0."""
+    from hrca.experiments.generalization import demonstrate_and_learn
+
+    return demonstrate_and_learn(tmp_path_factory.mktemp("taught"))

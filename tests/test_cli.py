@@ -24,9 +24,7 @@ def test_version():
 
 
 def test_dmp_demo_writes_a_skill_and_a_plot(tmp_path):
-    result = runner.invoke(
-        app, ["dmp-demo", "--out", str(tmp_path), "--goals", "2", "--seed", "3"]
-    )
+    result = runner.invoke(app, ["dmp-demo", "--out", str(tmp_path), "--goals", "2", "--seed", "3"])
     assert result.exit_code == 0, result.output
     assert "Reproduction of the demonstration" in result.output
     skill = json.loads((tmp_path / "dmp_demo_skill.json").read_text())
@@ -52,3 +50,61 @@ def test_demo_into_a_file_instead_of_a_folder_fails_cleanly(tmp_path):
     result = runner.invoke(app, ["demo", "--out", str(blocker)])
     assert result.exit_code == 1
     assert "error:" in result.output
+
+
+def test_learn_then_assemble_in_the_twin(tmp_path):
+    from hrca.experiments.ktc import teach
+
+    teach("ktc", scene_seed=0, person_seed=100, out=tmp_path / "demo.h5")
+    learned = runner.invoke(
+        app, ["learn", str(tmp_path / "demo.h5"), "--out", str(tmp_path / "s.json")]
+    )
+    assert learned.exit_code == 0, learned.output
+    result = runner.invoke(
+        app,
+        [
+            "assemble",
+            "--skill",
+            str(tmp_path / "s.json"),
+            "--hole",
+            "1",
+            "--seed",
+            "31",
+            "--detector",
+            "classical",
+            "--out",
+            str(tmp_path / "run"),
+        ],
+    )
+    assert result.exit_code == 0, result.output
+    run = json.loads((tmp_path / "run" / "run.json").read_text())
+    assert run["success"]
+    assert run["hole"] == 1
+    assert [s["step"] for s in run["steps"]] == [
+        "wait_for_bar",
+        "localize",
+        "insert",
+        "hold",
+        "release",
+    ]
+    assert (tmp_path / "run" / "insertion.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_bad_hole_and_missing_skill_fail_cleanly(tmp_path):
+    result = runner.invoke(app, ["assemble", "--skill", str(tmp_path / "none.json"), "--hole", "7"])
+    assert result.exit_code == 1
+    assert "hole must be 0, 1, 2 or random" in result.output
+    result = runner.invoke(app, ["assemble", "--skill", str(tmp_path / "none.json")])
+    assert result.exit_code == 1
+    assert "error:" in result.output
+    result = runner.invoke(app, ["learn", str(tmp_path / "none.h5")])
+    assert result.exit_code == 1
+
+
+def test_detect_writes_an_overlay(tmp_path):
+    result = runner.invoke(
+        app, ["detect", "--seed", "4", "--detector", "classical", "--out", str(tmp_path)]
+    )
+    assert result.exit_code == 0, result.output
+    assert "Holes found" in result.output
+    assert (tmp_path / "overlay.png").read_bytes()[:4] == b"\x89PNG"

@@ -1,0 +1,32 @@
+"""Hole detection on a frame of the twin, and tracking while the bar is carried."""
+
+import numpy as np
+
+from hrca.experiments.tracking import detect_frame, track_handover
+from hrca.sim.camera import SimRGBDCamera
+from hrca.sim.cell import SimCell
+from hrca.vision.overlay import draw_detections
+from hrca.vision.pipeline import ClassicalHoleDetector
+
+
+def test_a_frame_gives_the_three_holes_within_a_millimetre():
+    cell = SimCell.from_seed(21)
+    with SimRGBDCamera(cell, np.random.default_rng(21)) as camera:
+        shot = detect_frame(cell, camera, ClassicalHoleDetector())
+    assert sorted(shot.errors) == [0, 1, 2]
+    assert max(shot.errors.values()) < 0.001
+    overlay = draw_detections(shot.frame, shot.detections)
+    assert overlay.shape == shot.frame.color.shape
+    assert np.any(overlay != shot.frame.color)  # the rims are drawn
+
+
+def test_the_holes_are_tracked_while_the_bar_is_carried():
+    cell = SimCell.from_seed(22)
+    start = [pose.position.copy() for pose in cell.scene.hole_poses()]
+    with SimRGBDCamera(cell, np.random.default_rng(22)) as camera:
+        result = track_handover(cell, camera, ClassicalHoleDetector(), duration=1.0)
+    assert result.frames >= 2
+    assert result.median_error < 0.001
+    assert result.all_found > 0.9
+    moved = [np.linalg.norm(p.position - s) for p, s in zip(result.last.truth, start, strict=True)]
+    assert max(moved) > 0.005  # the bar really was carried
