@@ -60,6 +60,12 @@ class FakeMelfa:
     the next n replies: "drop", "duplicate", "late" (sent just before the next reply),
     "reorder" (sent just after the next reply), "short" (100 bytes), "nan" (NaN pose),
     "bad_command" (command code 7); `silence()` stops all replies.
+
+    I/O (a hand on the tool): an OUT request writes general outputs; each input signal
+    follows the output of the same number `io_delay` [s] later (a hand's check signals
+    following its valves; `math.inf`: stuck); a reply carries the 16 signals asked for, their
+    type in send_io_type and recv_io_type. Each command's I/O fields (and its bytes) are in
+    `received`.
     """
 
     def __init__(self, period: float = 0.0035, pose=(400.0, 0.0, 400.0, math.pi, 0.0, 0.0)):
@@ -72,6 +78,9 @@ class FakeMelfa:
         self.errors: list[str] = []
         self.faults: deque[str] = deque()
         self.silent = False
+        self.io_delay = 0.05
+        self.outputs: dict[int, bool] = {}
+        self._output_changes: list[tuple[float, int, bool]] = []
         self._held: list[tuple[bytes, str]] = []
         self._started = False
         self._lock = threading.Lock()
@@ -103,6 +112,34 @@ class FakeMelfa:
 
     def __exit__(self, *args):
         self.stop()
+
+    def input(self, signal: int) -> bool:
+        """The input `signal` now: the last output change at least `io_delay` old."""
+        now = time.monotonic()
+        state = False
+        for when, number, value in self._output_changes:
+            if number == signal and when + self.io_delay <= now:
+                state = value
+        return state
+
+    def _io(self, send_io, recv_io, bit_top, bit_mask, io_data) -> int:
+        """Apply a command's I/O fields; the 16 signals its reply carries."""
+        if send_io not in (0, 1) or recv_io not in (0, 1, 2):
+            self.errors.append(f"I/O types {send_io}, {recv_io}")
+        if send_io == 1:
+            now = time.monotonic()
+            for bit in range(16):
+                if bit_mask >> bit & 1:
+                    value = bool(io_data >> bit & 1)
+                    self.outputs[bit_top + bit] = value
+                    self._output_changes.append((now, bit_top + bit, value))
+        if recv_io == 1:
+            states = [self.outputs.get(bit_top + bit, False) for bit in range(16)]
+        elif recv_io == 2:
+            states = [self.input(bit_top + bit) for bit in range(16)]
+        else:
+            return 0
+        return sum(1 << bit for bit, on in enumerate(states) if on)
 
     def position_m(self) -> np.ndarray:
         return np.array(self.pose[:3]) / 1e3
@@ -139,9 +176,12 @@ class FakeMelfa:
             "recv_type": recv_type,
             "c_count": c_count,
             "blocks": blocks,
+            "io": tuple(io),
+            "raw": data,
         }
-        if reserve != 0 or any(io):
-            self.errors.append(f"non-zero reserve or I/O fields in command {c_count}")
+        if reserve != 0:
+            self.errors.append(f"non-zero reserve in command {c_count}")
+        io_reply = (io[1], io[2], self._io(*io))
         if command == 1 and send_type == 1:
             values = POSE.unpack_from(data, 8)
             record["pose"] = values[:8]
@@ -164,13 +204,14 @@ class FakeMelfa:
             self._started = True
         if recv_type != 7 or blocks[0] != 8:
             self.errors.append(f"asked for recv types {recv_type}, {blocks}")
-        self._reply(self._feedback(command, send_type, c_count), address)
+        self._reply(self._feedback(command, send_type, c_count, io_reply), address)
 
-    def _feedback(self, command: int, send_type: int, c_count: int) -> bytes:
+    def _feedback(self, command: int, send_type: int, c_count: int, io=(0, 0, 0)) -> bytes:
         out = bytearray(MXT_SIZE)
         HEAD.pack_into(out, 0, command, send_type, 7, 0)
         POSE.pack_into(out, 8, *self.pose, *self.sflg)
-        TAIL.pack_into(out, 48, 0, 0, 0, 0, 0, self.t_count, c_count)
+        kind, bit_top, io_data = io
+        TAIL.pack_into(out, 48, kind, kind, bit_top, 0, io_data, self.t_count, c_count)
         BLOCK.pack_into(out, 64, 8, 0)
         JOINT.pack_into(out, 68, *self.joints)
         return bytes(out)

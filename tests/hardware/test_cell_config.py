@@ -11,11 +11,13 @@ from hrca.errors import FileFormatError
 from hrca.hardware.cell_config import (
     build_camera,
     build_controller,
+    build_gripper,
     build_robot,
     build_sensor,
     load_cell_config,
 )
 from hrca.hardware.melfa import ControllerType, MelfaRobot
+from hrca.hardware.melfa_hand import HandSignals, MelfaGripper
 from hrca.hardware.netft import NetFTSensor
 
 EXAMPLE = Path(__file__).parents[2] / "configs" / "cell.example.toml"
@@ -40,12 +42,16 @@ def test_the_example_loads_and_builds():
     assert config.safety.max_age == 0.02
     assert config.camera.serial == "123456789012"
     assert config.pedal.key == "KEY_B"
+    assert config.gripper == HandSignals(900, 901, 900, 901, 2.0)
     robot = build_robot(config)
     assert isinstance(robot, MelfaRobot)
     assert robot.period == 0.0035
     assert isinstance(build_sensor(config), NetFTSensor)
     assert build_camera(config).serial == "123456789012"
     assert build_controller(config).period == 0.0035
+    gripper = build_gripper(config, robot)
+    assert isinstance(gripper, MelfaGripper)
+    assert gripper.signals is config.gripper
 
 
 def test_optional_sections_and_relative_recordings(tmp_path):
@@ -56,6 +62,8 @@ def test_optional_sections_and_relative_recordings(tmp_path):
     path.write_text(text)
     config = load_cell_config(path)
     assert config.pedal is None
+    assert config.gripper is None
+    assert build_gripper(config, build_robot(config)) is None
     assert config.camera.recording == tmp_path / "rec" / "session.db3"
 
 
@@ -116,6 +124,10 @@ def test_a_controller_sensor_needs_its_port(tmp_path):
         ),
         ('key = "KEY_B"', 'key = "B"', "pedal.key: expected an evdev key name"),
         ("grab = true", "grab = 1", "pedal.grab: expected true or false, got 1"),
+        ("close_output = 901", "close_output = 1.5", "gripper.close_output: expected a signal"),
+        ("close_output = 901", "close_output = 930", "gripper: open and close outputs must be"),
+        ("timeout_s = 2.0", "timeout_s = 0", "gripper.timeout_s: expected a finite number > 0"),
+        ("opened_input = 900", "opened_inpt = 900", "gripper.opened_inpt: expected no such"),
         (
             'frame = "base"',
             'frame = "world"',

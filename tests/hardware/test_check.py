@@ -41,7 +41,7 @@ def test_check_reports_each_device(tmp_path, fake_melfa, fake_netft):
     path = tmp_path / "cell.toml"
     path.write_text(CELL.format(robot_port=fake_melfa.port, ft_port=fake_netft.port))
     reports = {report.name: report for report in check_cell(load_cell_config(path))}
-    assert list(reports) == ["robot", "force_torque", "camera", "pedal"]
+    assert list(reports) == ["robot", "force_torque", "camera", "pedal", "gripper"]
     robot = reports["robot"]
     assert robot.ok
     assert robot.figures["x_mm"] == pytest.approx(400.0, abs=1e-3)
@@ -59,3 +59,14 @@ def test_check_reports_each_device(tmp_path, fake_melfa, fake_netft):
     pedal = reports["pedal"]
     assert not pedal.ok
     assert "cannot open the pedal /dev/input/no-such-pedal" in pedal.message
+    assert reports["gripper"].message == "not configured"
+
+
+def test_check_reads_the_hand_without_moving_it(tmp_path, fake_melfa, fake_netft):
+    path = tmp_path / "cell.toml"
+    cell = CELL + "[gripper]\nopen_output = 900\nclose_output = 901\nclosed_input = 901\n"
+    path.write_text(cell.format(robot_port=fake_melfa.port, ft_port=fake_netft.port))
+    gripper = check_cell(load_cell_config(path))[-1]
+    assert gripper.ok
+    assert gripper.message == "hand check inputs [901] read: not closed"
+    assert fake_melfa.outputs == {}

@@ -1,8 +1,8 @@
 """The configuration of a real cell: one TOML file (version 1) with the robot, the F/T sensor,
-the tool, the camera, the pedal, the KTC gains and the safety limits; configs/cell.example.toml
-documents every field. Loading validates every field and names the one that is wrong, what
-was expected and what was given (`FileFormatError`); unknown fields are errors too (a typo
-never falls back to a default silently).
+the tool, the camera, the pedal, the gripper, the KTC gains and the safety limits;
+configs/cell.example.toml documents every field. Loading validates every field and names the
+one that is wrong, what was expected and what was given (`FileFormatError`); unknown fields
+are errors too (a typo never falls back to a default silently).
 
 Units are SI and in the field names (``_m``, ``_rad``, ``_deg``, ``_hz``, ``_n``, ``_nm``,
 ``_kg``, ``_s``); quaternions are (w, x, y, z). The [ktc] and [safety] tables take the field
@@ -33,6 +33,7 @@ from hrca.hardware.clock import WallClock
 from hrca.hardware.controller_ft import MelfaPrintSource
 from hrca.hardware.interfaces import Clock
 from hrca.hardware.melfa import ControllerType, MelfaRobot
+from hrca.hardware.melfa_hand import HandSignals, MelfaGripper
 from hrca.hardware.netft import RDT_PORT, NetFTSensor
 from hrca.hardware.pedal import EvdevPedal
 from hrca.hardware.realsense import RealSenseCamera
@@ -115,7 +116,8 @@ class PedalConfig:
 
 @dataclass(frozen=True)
 class CellConfig:
-    """A whole cell, as read from `path`; camera and pedal are None when not configured."""
+    """A whole cell, as read from `path`; camera, pedal and gripper are None when not
+    configured."""
 
     path: Path
     robot: RobotConfig
@@ -125,6 +127,7 @@ class CellConfig:
     safety: SafetyLimits
     camera: CameraConfig | None
     pedal: PedalConfig | None
+    gripper: HandSignals | None = None
 
 
 class _Table:
@@ -309,6 +312,29 @@ def _pedal(table: _Table) -> PedalConfig:
     return config
 
 
+def _gripper(table: _Table) -> HandSignals:
+    def signal(name: str, default: Any = ...) -> int | None:
+        value = table.raw(name, default)
+        if value is None:
+            return None
+        if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= 65535:
+            raise table.error(name, "a signal number in 0…65535", value)
+        return value
+
+    values = {
+        "open_output": signal("open_output"),
+        "close_output": signal("close_output"),
+        "opened_input": signal("opened_input", None),
+        "closed_input": signal("closed_input", None),
+        "timeout": table.number("timeout_s", 2.0),
+    }
+    table.finish()
+    try:
+        return HandSignals(**values)
+    except HrcaError as error:
+        raise FileFormatError(f"{table.file}: {table.where}: {error}") from error
+
+
 def _ktc(table: _Table) -> KTCGains:
     defaults = KTCGains()
     values: dict[str, Any] = {}
@@ -389,6 +415,7 @@ def load_cell_config(path: str | Path) -> CellConfig:
         safety=_safety(root.table("safety", required=False) or _Table({}, "safety", str(path))),
         camera=_optional(root, "camera", _camera),
         pedal=_optional(root, "pedal", _pedal),
+        gripper=_optional(root, "gripper", _gripper),
     )
     root.finish()
     return config
@@ -455,6 +482,14 @@ def build_pedal(config: CellConfig, clock: Clock | None = None) -> EvdevPedal | 
     if pedal is None:
         return None
     return EvdevPedal.open(pedal.device, pedal.key, pedal.debounce, pedal.grab, clock)
+
+
+def build_gripper(config: CellConfig, robot: MelfaRobot) -> MelfaGripper | None:
+    """The robot hand of the cell on `robot`'s link (connect the robot first), or None if
+    none is configured."""
+    if config.gripper is None:
+        return None
+    return MelfaGripper(robot, config.gripper)
 
 
 @dataclass

@@ -15,6 +15,7 @@ from hrca.errors import HrcaError
 from hrca.hardware.cell_config import (
     CellConfig,
     build_camera,
+    build_gripper,
     build_pedal,
     build_robot,
     build_sensor,
@@ -117,15 +118,29 @@ def check_pedal(config: CellConfig, clock: Clock) -> DeviceReport:
     return DeviceReport("pedal", True, f"{config.pedal.device} opened, key {config.pedal.key}")
 
 
+def check_gripper(config: CellConfig, clock: Clock) -> DeviceReport:
+    """Read the hand's check inputs over the Mxt link (the hand is not moved)."""
+    if config.gripper is None:
+        return DeviceReport("gripper", True, "not configured")
+    with build_robot(config, clock) as robot:
+        gripper = build_gripper(config, robot)
+        assert gripper is not None
+        with gripper:
+            holding = gripper.holding
+    state = "closed" if holding else "not closed"
+    return DeviceReport("gripper", True, f"hand check inputs {config.gripper.inputs} read: {state}")
+
+
 def check_cell(config: CellConfig, clock: Clock | None = None) -> list[DeviceReport]:
-    """Check the robot, the F/T sensor, the camera and the pedal in turn; a device that fails
-    gets a report with its error, and the others are still checked."""
+    """Check the robot, the F/T sensor, the camera, the pedal and the gripper in turn; a
+    device that fails gets a report with its error, and the others are still checked."""
     clock = clock or WallClock()
     checks: list[tuple[str, Callable[[CellConfig, Clock], DeviceReport]]] = [
         ("robot", check_robot),
         ("force_torque", check_sensor),
         ("camera", check_camera),
         ("pedal", check_pedal),
+        ("gripper", check_gripper),
     ]
     reports = []
     for name, check in checks:

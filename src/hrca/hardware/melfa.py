@@ -18,6 +18,11 @@ already is *duplicated*, one older than the newest seen is *reordered* (both ign
 that does not parse is *malformed* (ignored, its error kept). `max_lost` lost cycles in a row
 stop the robot: DeviceError, and nothing more is sent but END.
 
+I/O: `request_io` puts one I/O request (`IoRequest`: write general outputs, read inputs or
+outputs) into the next command packet; `io` is the I/O part of the newest reply (`IoReading`),
+so a hand's outputs are set and its check inputs read without a second channel
+(`hrca.hardware.melfa_hand`).
+
 Stiffness mode: the MELFA's compliance control (``Cmp Tool`` / ``CmpG``) is set by the robot
 program before ``Mxt``, not from the PC, so it cannot be switched or tuned from here. A robot
 built with `program_stiffness` (what the program sets up) accepts STIFFNESS with that
@@ -44,6 +49,7 @@ from hrca.hardware.mxt import (
     MXT_PORT,
     Command,
     DataType,
+    IoType,
     MxtBlock,
     MxtPacket,
     MxtPose,
@@ -56,6 +62,7 @@ logger = logging.getLogger(__name__)
 
 _COUNTER = 1 << 32
 _TIMER = 1 << 16
+_U16 = 1 << 16
 _RECEIVE_BYTES = 1024
 _HISTORY = 1 << 18
 
@@ -129,6 +136,43 @@ class MxtStatistics:
     cycle_p50: float
     cycle_p99: float
     cycle_max: float
+
+
+@dataclass(frozen=True)
+class IoRequest:
+    """The I/O fields of one command: write the `mask` bits of `data` to the 16 general
+    outputs from signal `bit_top` (when `write` is OUT), and ask for the 16 signals of kind
+    `read` (IN or OUT) from `bit_top`."""
+
+    bit_top: int
+    write: IoType = IoType.NULL
+    mask: int = 0
+    data: int = 0
+    read: IoType = IoType.NULL
+
+    def __post_init__(self) -> None:
+        for name in ("bit_top", "mask", "data"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value < _U16:
+                raise InvalidInputError(f"{name} must be an integer in [0, 65535], got {value!r}")
+        if self.write not in (IoType.NULL, IoType.OUT):
+            raise InvalidInputError(f"only outputs can be written, got write={self.write!r}")
+
+
+@dataclass(frozen=True)
+class IoReading:
+    """The I/O part of a reply: the kind of signals (`IoType`), the first signal number and
+    the 16 signals' states (bit i = signal bit_top + i)."""
+
+    kind: IoType
+    bit_top: int
+    data: int
+
+    def bit(self, signal: int) -> bool | None:
+        """State of `signal`, or None if the reading does not cover it."""
+        offset = signal - self.bit_top
+        covered = self.kind is not IoType.NULL and 0 <= offset < 16
+        return bool(self.data >> offset & 1) if covered else None
 
 
 class MelfaRobot(Robot):
@@ -223,6 +267,8 @@ class MelfaRobot(Robot):
         self._missed = 0
         self._timer_start: int | None = None
         self._timeouts = 0
+        self._io_request: IoRequest | None = None
+        self._io: IoReading | None = None
         self._last_send: float | None = None
         self._intervals: deque[float] = deque(maxlen=_HISTORY)
 
@@ -287,6 +333,19 @@ class MelfaRobot(Robot):
         if self._state is None:
             raise DeviceError("the MELFA robot is not connected; call connect() first")
         return self._state
+
+    def request_io(self, request: IoRequest) -> None:
+        """Send `request` with the next command packet (one packet; a later request made
+        before it is sent replaces it)."""
+        if not isinstance(request, IoRequest):
+            raise InvalidInputError(f"request_io needs an IoRequest, got {request!r}")
+        self._io_request = request
+
+    @property
+    def io(self) -> IoReading | None:
+        """The I/O part of the newest reply (kind NULL when its command asked for none), or
+        None before the first reply."""
+        return self._io
 
     def statistics(self) -> MxtStatistics:
         """Link figures since `connect`."""
@@ -440,11 +499,18 @@ class MelfaRobot(Robot):
         """Send one command and wait for its reply (or `reply_timeout`)."""
         assert self._socket is not None
         self._counter = (self._counter + 1) % _COUNTER
+        io = self._io_request or IoRequest(0)
+        self._io_request = None
         packet = MxtPacket(
             command,
             send_type,
             DataType.FB_POSE,
             data,
+            send_io_type=io.write,
+            recv_io_type=io.read,
+            bit_top=io.bit_top,
+            bit_mask=io.mask,
+            io_data=io.data,
             c_count=self._counter,
             blocks=(MxtBlock(DataType.FB_JOINT), MxtBlock(), MxtBlock()),
         )
@@ -543,6 +609,8 @@ class MelfaRobot(Robot):
             self._timeouts += (reply.t_count - self._timer_start) % _TIMER
             self._timer_start = reply.t_count
         self._newest = reply.c_count
+        kind = reply.send_io_type if reply.send_io_type in tuple(IoType) else IoType.NULL
+        self._io = IoReading(IoType(kind), reply.bit_top, reply.io_data)
         self._feedback = pose
         self._joints8 = joints8
         self._state = RobotState(now, T_base_tool, joints, velocities)

@@ -10,6 +10,11 @@ Layout (offsets in bytes)::
       8  40-byte data       POSE: 8 × f32 x, y, z [mm], a, b, c [rad], l1, l2, then u32 sflg1,
                             u32 sflg2; JOINT: 8 × f32 [rad]; PULSE: 8 × i32
      48  u16 send_io_type, recv_io_type, bit_top, bit_mask, io_data, t_count
+                            (I/O types: 0 NULL, 1 OUT general outputs, 2 IN general inputs;
+                            a command writes the `bit_mask` bits of `io_data` to the 16
+                            signals from `bit_top` when send_io_type is OUT, and asks for the
+                            16 signals of recv_io_type from `bit_top`, which the reply holds in
+                            io_data with their type in send_io_type)
      60  u32 c_count
      64  3 × (u16 recv_type_n, u16 reserve, 40-byte data)     (ends at 196)
 
@@ -65,6 +70,14 @@ class DataType(enum.IntEnum):
     FB_PULSE = 9
     CMD_CURRENT = 10
     FB_CURRENT = 11
+
+
+class IoType(enum.IntEnum):
+    """Which signals the I/O fields address (MXT_IO_NULL, MXT_IO_OUT, MXT_IO_IN)."""
+
+    NULL = 0
+    OUT = 1
+    IN = 2
 
 
 _POSE_TYPES = {DataType.POSE, DataType.POSE_FILTERED, DataType.FB_POSE}
