@@ -22,6 +22,10 @@ def test_a_full_run_from_pedal_to_release(skill):
     assert run.localization_error < 0.001
     assert run.final_error < 0.002
     assert out.hold_displacement < 0.002  # the bolt stays put under the bar and the nut
+    assert run.bolt_released
+    assert run.bolt_in_hole[2] < -0.010  # let go, it stays in the hole (on its collar)
+    assert np.hypot(*run.bolt_in_hole[:2]) < 0.0005
+    assert out.final_pose.position[2] > run.outcome.T_base_hole.position[2] + 0.04  # retracted
     assert all(r.end >= r.start for r in out.log)
 
 

@@ -22,7 +22,6 @@ import enum
 import logging
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -34,6 +33,7 @@ from hrca.errors import HrcaError, UnreachablePoseError
 from hrca.geometry import Pose, quat_rotate
 from hrca.hardware.interfaces import (
     ForceTorqueSensor,
+    Gripper,
     RGBDCamera,
     RGBDFrame,
     Robot,
@@ -41,9 +41,6 @@ from hrca.hardware.interfaces import (
     StepSignal,
 )
 from hrca.vision.localize import HoleDetections
-
-if TYPE_CHECKING:
-    from hrca.hardware.interfaces import Gripper
 
 log = logging.getLogger(__name__)
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from hrca.assembly.skill import Skill
 from hrca.assembly.task import AssemblyTask, Detector, TaskOutcome, TaskSettings
@@ -14,6 +15,7 @@ from hrca.geometry import quat_rotate
 from hrca.sim.camera import SimRGBDCamera
 from hrca.sim.cell import SimCell
 from hrca.sim.ft_sensor import SimForceTorqueSensor
+from hrca.sim.gripper import SimGripper
 from hrca.sim.pedal import SimStepSignal
 from hrca.sim.robot import SimRobot
 from hrca.sim.scene import PlacementRanges, sample_scene
@@ -25,7 +27,8 @@ class TwinRun:
     """A run in the twin and its score: the outcome, the scene's seed, the bar's yaw [deg],
     the localisation error of the target hole [m] and the tip's distance from the
     demonstrated end pose at the true hole [m] after the insertion (None where the run did
-    not get that far), and the angle [deg] between the final approach and the hole's axis."""
+    not get that far), the angle [deg] between the final approach and the hole's axis, and
+    where the bolt's tip ended (in the true hole's frame [m]) and whether it was let go."""
 
     outcome: TaskOutcome
     seed: int
@@ -33,6 +36,8 @@ class TwinRun:
     localization_error: float | None
     final_error: float | None
     approach_angle_deg: float | None
+    bolt_in_hole: NDArray | None
+    bolt_released: bool
 
 
 def assemble_in_twin(
@@ -53,6 +58,7 @@ def assemble_in_twin(
         SimForceTorqueSensor(cell, rng) as sensor,
         SimRGBDCamera(cell, rng) as camera,
         SimStepSignal(cell) as pedal,
+        SimGripper(robot) as gripper,
     ):
         worker = SimulatedWorker(cell, pedal)
         task = AssemblyTask(
@@ -62,21 +68,24 @@ def assemble_in_twin(
             pedal,
             detector,
             skill,
+            gripper,
             settings=settings,
             on_step=lambda step: worker.on_step(step.value),
         )
         outcome = task.run(hole, rng)
+        bolt_tip, released = cell.bolt_pose().position, not cell.bolt_held
     yaw = float(
         np.degrees(2.0 * np.arctan2(scene.T_base_bar.quaternion[3], scene.T_base_bar.quaternion[0]))
     )
-    localization = final = approach = None
+    localization = final = approach = bolt = None
     if outcome.hole is not None and outcome.T_base_hole is not None:
         truth = scene.hole_poses()[outcome.hole]
+        bolt = truth.inverse().transform(bolt_tip)
         localization = float(np.linalg.norm(outcome.T_base_hole.position - truth.position))
         if outcome.measured.shape[0] > 1:
             final = float(np.linalg.norm(outcome.measured[-1] - skill.goal(truth).position))
             approach = _approach_angle(outcome.measured, quat_rotate(truth.quaternion, [0, 0, 1.0]))
-    return TwinRun(outcome, seed, yaw, localization, final, approach)
+    return TwinRun(outcome, seed, yaw, localization, final, approach, bolt, released)
 
 
 def _approach_angle(positions: np.ndarray, axis: np.ndarray, length: float = 0.01) -> float | None:
