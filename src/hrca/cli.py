@@ -175,12 +175,56 @@ def learn(
     )
 
 
+def _assemble_on_cell(config_path: Path, skill, target: int | None, find_holes):
+    """One assembly on the real cell of `config_path`; returns the task's outcome."""
+    import contextlib
+
+    from hrca.assembly.task import AssemblyTask
+    from hrca.hardware.cell_config import build_devices, build_gripper, load_cell_config
+
+    config = load_cell_config(config_path)
+    devices = build_devices(config)
+    if devices.camera is None or devices.pedal is None:
+        raise HrcaError(f"{config_path}: assembling needs a [camera] and a [pedal]")
+    with contextlib.ExitStack() as stack:
+        for device in (devices.robot, devices.sensor, devices.camera, devices.pedal):
+            stack.enter_context(device)
+        gripper = build_gripper(config, devices.robot)
+        if gripper is not None:
+            stack.enter_context(gripper)
+
+        def announce(step) -> None:
+            prompts = {
+                "wait_for_bar": "Place the bar in the stationary gripper, then press the pedal.",
+                "hold": "Add the second bar and the nut, then press the pedal.",
+            }
+            if step.value in prompts:
+                console.print(prompts[step.value])
+
+        task = AssemblyTask(
+            devices.robot,
+            devices.sensor,
+            devices.camera,
+            devices.pedal,
+            find_holes,
+            skill,
+            gripper,
+            on_step=announce,
+        )
+        return task.run(target, np.random.default_rng())
+
+
 @app.command()
 def assemble(
     skill_path: Annotated[Path, typer.Option("--skill", help="Skill file (JSON).")],
     hole: Annotated[str, typer.Option(help="Target hole: 0, 1, 2 or random.")] = "random",
-    backend: Annotated[str, typer.Option(help="Only 'sim' (the MuJoCo twin) so far.")] = "sim",
-    seed: Annotated[int, typer.Option(help="Scene seed (bar placement).")] = 1,
+    backend: Annotated[
+        str, typer.Option(help="sim (the MuJoCo twin) or melfa (the real cell).")
+    ] = "sim",
+    config: Annotated[
+        Path | None, typer.Option(help="Cell file (TOML) for --backend melfa.")
+    ] = None,
+    seed: Annotated[int, typer.Option(help="Scene seed (bar placement) in the twin.")] = 1,
     detector: Annotated[str, typer.Option(help="learned or classical.")] = "learned",
     out: Annotated[Path, typer.Option(help="Run folder.")] = Path("out/assembly"),
 ) -> None:
@@ -191,14 +235,25 @@ def assemble(
     from hrca.vision.pipeline import make_detector
 
     try:
-        if backend != "sim":
-            raise HrcaError(f"backend {backend!r} is not available for assemble; use 'sim'")
+        if backend not in ("sim", "melfa"):
+            raise HrcaError(f"backend must be 'sim' or 'melfa', got {backend!r}")
+        if backend == "melfa" and config is None:
+            raise HrcaError("--backend melfa needs --config cell.toml")
         if hole != "random" and hole not in ("0", "1", "2"):
             raise HrcaError(f"hole must be 0, 1, 2 or random, got {hole!r}")
         skill = Skill.load(skill_path)
         target = None if hole == "random" else int(hole)
+        find_holes = make_detector(detector)
+        if backend == "melfa":
+            assert config is not None
+            outcome = _assemble_on_cell(config, skill, target, find_holes)
+            write_run(out, outcome, {"cell": str(config)})
+            console.print(f"{outcome.message}. Run folder: {out}")
+            if not outcome.success:
+                raise typer.Exit(1)
+            return
         with console.status("assembling"):
-            run = assemble_in_twin(skill, seed, make_detector(detector), target)
+            run = assemble_in_twin(skill, seed, find_holes, target)
         write_run(out, run.outcome, {"scene_seed": seed})
     except (HrcaError, OSError) as error:
         console.print(f"[red]error:[/red] {error}")
