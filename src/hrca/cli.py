@@ -354,6 +354,14 @@ def _teach_on_cell(config_path: Path, out: Path) -> None:
     idle = Pose([0.5, 0.0, 0.5])  # compile the KTC's core before the robot link opens
     controller.reset(idle)
     controller.step(idle, np.zeros(6), 0.0, False)
+    holes = []
+    if devices.camera is not None:
+        from hrca.vision.pipeline import make_detector
+
+        with devices.camera:
+            found = make_detector("learned")(devices.camera.capture())
+        holes = [h.T_base_hole for h in found.holes if h.T_base_hole is not None]
+        console.print(f"{len(holes)} holes found before teaching.")
     with devices.robot, devices.sensor, devices.pedal:
         controller.reset(devices.robot.state().tool)
         console.print("Hands off the tool, then press the pedal to start; press it again to end.")
@@ -364,6 +372,7 @@ def _teach_on_cell(config_path: Path, out: Path) -> None:
             controller,
             out,
             f"MELFA ({config.robot.controller.name} controller at {config.robot.host})",
+            holes,
         )
     console.print(
         f"Recorded {outcome.cycles} cycles ({outcome.duration:.1f} s), stop: "

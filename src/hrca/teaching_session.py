@@ -4,11 +4,15 @@ goes to the demonstration file as it happens."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
+
+import numpy as np
 
 from hrca.control.admittance import AdmittanceController, KTCStep, Stop
 from hrca.control.teaching import TeachingOutcome, run_teaching
 from hrca.errors import HrcaError
+from hrca.geometry import Pose
 from hrca.hardware.interfaces import ForceTorqueSensor, Robot, RobotState, StepSignal, Wrench
 from hrca.recording import DemonstrationWriter
 
@@ -20,12 +24,15 @@ def record_with_pedal(
     controller: AdmittanceController,
     out: Path,
     robot_name: str,
+    holes: Sequence[Pose] = (),
     start_timeout: float = 120.0,
     max_duration: float = 300.0,
 ) -> TeachingOutcome:
     """Wait (up to `start_timeout` [s]) for a pedal press with no one touching the tool, tare
     there, then teach until the next press (or a stop, or `max_duration` [s]); recorded to
-    `out` (HDF5), with the two presses as events. The devices must be connected.
+    `out` (HDF5), with the two presses as events. `holes` are the holes found before teaching
+    (T_base_hole): the one nearest the tool's tip at the end is stored as the demonstrated
+    hole. The devices must be connected.
 
     Raises
     ------
@@ -64,6 +71,10 @@ def record_with_pedal(
             return press is not None
 
         outcome = run_teaching(robot, sensor, controller, on_cycle, max_duration)
+        end = robot.state()
         if outcome.stop is not Stop.NONE:
-            writer.event(robot.state().time, f"stop:{outcome.stop.name}")
+            writer.event(end.time, f"stop:{outcome.stop.name}")
+        if holes:
+            tip = end.tool.position
+            writer.set_hole(min(holes, key=lambda h: float(np.linalg.norm(h.position - tip))))
     return outcome
