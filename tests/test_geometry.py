@@ -1,5 +1,7 @@
 """Properties of the quaternion functions and of Pose, checked on random inputs."""
 
+import json
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -213,3 +215,10 @@ def test_angle_is_a_metric_on_rotations(a, b):
     assert np.isclose(angle, quat_angle(b, a), atol=1e-12)
     relative = quat_multiply(b, quat_conjugate(a))
     assert np.isclose(2.0 * np.linalg.norm(quat_log(relative)), angle, atol=1e-9)
+
+
+def test_pose_json_form_round_trips():
+    pose = Pose([0.1, -0.2, 0.3], quat_exp([0.1, 0.2, -0.3]))
+    document = pose.to_dict()
+    assert set(document) == {"position", "quaternion_wxyz"}
+    assert Pose.from_dict(json.loads(json.dumps(document))).distance(pose)[0] == 0.0

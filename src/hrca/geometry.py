@@ -274,6 +274,18 @@ class Pose:
         points = finite_array("points", points)
         return self.position + quat_rotate(self.quaternion, points)
 
+    def to_dict(self) -> dict[str, list[float]]:
+        """The JSON form hrca's files use: ``position`` [m] and ``quaternion_wxyz``."""
+        return {
+            "position": [float(v) for v in self.position],
+            "quaternion_wxyz": [float(v) for v in self.quaternion],
+        }
+
+    @classmethod
+    def from_dict(cls, document: dict) -> Pose:
+        """Inverse of `to_dict`; raises KeyError or InvalidInputError on bad content."""
+        return cls(document["position"], document["quaternion_wxyz"])
+
     def distance(self, other: Pose) -> tuple[float, float]:
         """(position distance [m], rotation angle [rad]) between two poses, sign-aware."""
         return (

@@ -17,9 +17,7 @@ RUN_FORMAT = "hrca.assembly.run"
 
 
 def _pose(pose: Pose | None) -> dict[str, list[float]] | None:
-    if pose is None:
-        return None
-    return {"position": pose.position.tolist(), "quaternion_wxyz": pose.quaternion.tolist()}
+    return None if pose is None else pose.to_dict()
 
 
 def run_document(outcome: TaskOutcome, extra: dict[str, Any] | None = None) -> dict[str, Any]:

@@ -130,10 +130,7 @@ class Skill(JsonDocument):
             "format": self.FORMAT,
             "version": self.VERSION,
             "frame": "hole",
-            "T_hole_ee": {
-                "position": self.T_hole_ee.position.tolist(),
-                "quaternion_wxyz": self.T_hole_ee.quaternion.tolist(),
-            },
+            "T_hole_ee": self.T_hole_ee.to_dict(),
             "source": self.source,
             "dmp": self.dmp.to_dict(),
         }
@@ -143,10 +140,9 @@ class Skill(JsonDocument):
         """Inverse of `to_dict`."""
         if document["frame"] != "hole":
             raise InvalidInputError(f"skill frame must be 'hole', got {document['frame']!r}")
-        end = document["T_hole_ee"]
         return cls(
             PoseDMP.from_dict(document["dmp"]),
-            Pose(end["position"], end["quaternion_wxyz"]),
+            Pose.from_dict(document["T_hole_ee"]),
             document.get("source", {}),
         )
 

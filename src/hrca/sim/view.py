@@ -49,7 +49,6 @@ import numpy as np
 from PIL import Image
 
 from hrca.errors import InvalidInputError
-from hrca.geometry import Pose
 from hrca.hardware.interfaces import RGBDFrame
 from hrca.jsonfile import write_json
 from hrca.sim.camera import D435_NOISE, DEPTH_UNIT, DepthNoise, SemanticLabels, SimRGBDCamera
@@ -141,13 +140,6 @@ def depth_to_millimetres(depth: np.ndarray) -> np.ndarray:
     )
 
 
-def _pose(pose: Pose) -> dict[str, list[float]]:
-    return {
-        "position": [float(x) for x in pose.position],
-        "quaternion_wxyz": [float(q) for q in pose.quaternion],
-    }
-
-
 def view_document(
     seed: int, scene: Scene, frame: RGBDFrame, labels: SemanticLabels, noise: DepthNoise | None
 ) -> dict[str, Any]:
@@ -173,7 +165,7 @@ def view_document(
             "pixel_centres": "integer (u, v) = (column, row); (0, 0) is the top-left pixel",
         },
         "T_base_camera": {
-            **_pose(frame.T_base_camera),
+            **frame.T_base_camera.to_dict(),
             "frame": "optical: x right, y down, z forward",
         },
         "depth": {
@@ -188,10 +180,10 @@ def view_document(
             "width": bar.width,
             "thickness": bar.thickness,
             "hole_radius": bar.hole_radius,
-            "T_base_bar": _pose(scene.T_base_bar),
+            "T_base_bar": scene.T_base_bar.to_dict(),
         },
         "holes": [
-            {"index": i, **_pose(pose), "label": f"hole{i}"}
+            {"index": i, **pose.to_dict(), "label": f"hole{i}"}
             for i, pose in enumerate(scene.hole_poses())
         ],
         "target_hole": scene.target_hole,
