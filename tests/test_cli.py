@@ -108,3 +108,16 @@ def test_detect_writes_an_overlay(tmp_path):
     assert result.exit_code == 0, result.output
     assert "Holes found" in result.output
     assert (tmp_path / "overlay.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_vision_synth_writes_labelled_frames_and_eval_refuses_an_empty_folder(tmp_path):
+    result = runner.invoke(app, ["vision", "synth", "--n", "2", "--out", str(tmp_path / "d")])
+    assert result.exit_code == 0, result.output
+    assert sorted(p.name for p in (tmp_path / "d").glob("*.json"))[:2] == [
+        "00000.json",
+        "00000_camera.json",
+    ]
+    (tmp_path / "empty").mkdir()
+    result = runner.invoke(app, ["vision", "eval", "--data", str(tmp_path / "empty")])
+    assert result.exit_code == 1
+    assert "error:" in result.output

@@ -2,12 +2,23 @@
 
 MuJoCo reads MUJOCO_GL when it first creates a context, so `select_backend` must run before
 the first renderer; `hrca.sim` calls it on import. A user's own MUJOCO_GL is left alone.
+
+`load_triton_first`: Triton (which torchvision's detectors load) carries an LLVM of its own
+that crashes the process when it is loaded after Mesa's software renderer (llvmpipe, whose
+LLVM is loaded with the first EGL or OSMesa context); loaded before, both work.
 """
 
 from __future__ import annotations
 
+import contextlib
 import ctypes.util
 import os
+
+
+def load_triton_first() -> None:
+    """Import Triton now, where it is installed, so that a later renderer cannot crash it."""
+    with contextlib.suppress(ImportError):
+        import triton  # noqa: F401
 
 
 def select_backend() -> str:
