@@ -20,6 +20,7 @@ from hrca.vision.model import (
     load_init,
     load_model,
     parameter_count,
+    paste_masks,
     save_model,
     shipped_model,
 )
@@ -52,6 +53,13 @@ def test_builders_make_two_class_mask_rcnns():
     r50 = build_model(ModelConfig.resnet50())
     assert r50.backbone.out_channels == 256
     assert parameter_count(r50) > 40e6
+    lite0 = build_model(ModelConfig(architecture="efficientnet_lite0_fpn"))
+    features = lite0.backbone.body(torch.zeros((1, 3, 64, 96)))
+    assert [tuple(f.shape[1:]) for f in features.values()] == [
+        (40, 8, 12),
+        (112, 4, 6),
+        (320, 2, 3),
+    ]
     with pytest.raises(InvalidInputError, match="architecture must be one of"):
         ModelConfig(architecture="yolo")
     with pytest.raises(InvalidInputError, match="needs 4 levels"):
@@ -69,6 +77,21 @@ def test_detect_returns_masks_scores_and_boxes(light):
         assert 0.0 <= d.score <= 1.0
     with pytest.raises(InvalidInputError, match="uint8 RGB"):
         detect(light, np.zeros((10, 10)), 0.5)
+
+
+def test_masks_are_pasted_with_sub_pixel_boxes():
+    full = torch.ones((1, 28, 28))
+    pasted = paste_masks(full, torch.tensor([[10.0, 20.0, 22.0, 29.0]]), 40, 50)[0] > 0.5
+    v, u = np.nonzero(pasted.numpy())
+    assert (u.min(), u.max(), v.min(), v.max()) == (10, 22, 20, 29)  # centres in the box
+    shifted = paste_masks(full, torch.tensor([[10.4, 20.0, 22.4, 29.0]]), 40, 50)[0] > 0.5
+    v, u = np.nonzero(shifted.numpy())
+    assert (u.min(), u.max()) == (11, 22)
+    left = torch.zeros((1, 28, 28))
+    left[:, :, :14] = 1.0  # the left half of the box
+    half = paste_masks(left, torch.tensor([[10.0, 20.0, 24.0, 29.0]]), 40, 50)[0] > 0.5
+    assert np.nonzero(half.numpy())[1].max() == 16  # centres up to x0 + 7 px
+    assert paste_masks(full, torch.tensor([[60.0, 60.0, 70.0, 70.0]]), 40, 50).sum() == 0
 
 
 def test_checkpoints_round_trip(tmp_path, light):
@@ -114,6 +137,12 @@ def test_local_initial_weights_copy_what_fits(tmp_path, light):
     assert copied == len(state) - 1
     name = "backbone.body.0.0.weight"
     torch.testing.assert_close(model.state_dict()[name], light.state_dict()[name] + 1.0)
+    lite0 = build_model(ModelConfig(architecture="efficientnet_lite0_fpn"))
+    imagenet = {k[len("backbone.body.") :]: v for k, v in lite0.state_dict().items() if "body" in k}
+    save_file(imagenet, str(tmp_path / "lite0.safetensors"))  # names as the ImageNet weights
+    assert load_init(lite0, tmp_path / "lite0.safetensors", prefix="backbone.body.") == len(
+        imagenet
+    )
     save_file({"unrelated": torch.zeros(3)}, str(tmp_path / "bad.safetensors"))
     with pytest.raises(FileFormatError, match="no tensor"):
         load_init(model, tmp_path / "bad.safetensors")
