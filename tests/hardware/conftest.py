@@ -1,21 +1,9 @@
 """Fixtures of the driver tests: loopback fakes of the cell's peers and drivers on them."""
 
 import math
-from pathlib import Path
 
 import pytest
 from hardware_fakes import FakeMelfa, FakeNetFT, melfa_robot
-
-
-def pytest_collection_modifyitems(config, items):
-    """Skip this folder's slow tests unless the marker expression asks for them."""
-    if "slow" in (config.getoption("markexpr") or ""):
-        return
-    skip = pytest.mark.skip(reason="slow; run with -m slow")
-    here = Path(__file__).parent
-    for item in items:
-        if "slow" in item.keywords and item.path.is_relative_to(here):
-            item.add_marker(skip)
 
 
 @pytest.fixture

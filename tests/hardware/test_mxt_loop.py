@@ -5,7 +5,6 @@ assertions check behaviour, not wall-clock bounds (the test machine is shared)."
 import math
 
 import numpy as np
-import pytest
 from hardware_fakes import melfa_robot, wait_for
 
 from hrca.geometry import Pose
@@ -50,6 +49,5 @@ def test_one_second_loop(fake_melfa, record_property):
     run_loop(fake_melfa, 1.0, record_property)
 
 
-@pytest.mark.slow
 def test_ten_second_loop(fake_melfa, record_property):
     run_loop(fake_melfa, 10.0, record_property)
