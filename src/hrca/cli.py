@@ -513,6 +513,7 @@ def experiment_generalization(
     skill_path: Annotated[
         Path | None, typer.Option("--skill", help="Skill file (default: teach one first).")
     ] = None,
+    workers: Annotated[int, typer.Option(min=1, max=64, help="Processes to run trials in.")] = 1,
 ) -> None:
     """The paper's generalisation experiment: one demonstration, random placements and holes."""
     import time
@@ -529,12 +530,10 @@ def experiment_generalization(
             skill = Skill.load(skill_path)
         with console.status("trials") as status:
 
-            def progress(i, run):
-                status.update(
-                    f"trial {i + 1}/{trials}: {'ok' if run.outcome.success else 'failed'}"
-                )
+            def progress(i, row):
+                status.update(f"trial {i + 1}/{trials}: {'ok' if row['success'] else 'failed'}")
 
-            results = generalization_experiment(skill, trials, out, detector, progress)
+            results = generalization_experiment(skill, trials, out, detector, progress, workers)
     except (HrcaError, OSError) as error:
         console.print(f"[red]error:[/red] {error}")
         raise typer.Exit(1) from error

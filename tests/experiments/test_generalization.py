@@ -21,3 +21,9 @@ def test_two_trials_write_the_results(skill, tmp_path):
         }
         assert row["localization_error_mm"] < 1.0
     assert "success: 2/2" in (tmp_path / "report.md").read_text()
+
+
+def test_workers_give_the_same_results(skill, tmp_path):
+    one = generalization_experiment(skill, 2, tmp_path / "one", detector="classical")
+    two = generalization_experiment(skill, 2, tmp_path / "two", detector="classical", workers=2)
+    assert one["per_trial"] == two["per_trial"]

@@ -55,23 +55,56 @@ def trial_record(run: TwinRun) -> dict[str, Any]:
     }
 
 
+_worker: dict[str, Any] = {}
+
+
+def _start_worker(skill_document: dict[str, Any], detector: str) -> None:
+    """Per worker process: the skill and a detector of its own, one torch thread."""
+    import torch
+
+    torch.set_num_threads(1)
+    _worker["skill"] = Skill.from_dict(skill_document)
+    _worker["detector"] = make_detector(detector)
+
+
+def _trial(seed: int) -> dict[str, Any]:
+    return trial_record(assemble_in_twin(_worker["skill"], seed, _worker["detector"]))
+
+
 def generalization_experiment(
     skill: Skill,
     trials: int,
     out_dir: Path,
     detector: str = "learned",
-    progress: Callable[[int, TwinRun], None] | None = None,
+    progress: Callable[[int, dict[str, Any]], None] | None = None,
+    workers: int = 1,
 ) -> dict[str, Any]:
-    """`trials` assemblies at random placements and holes; writes DIR/results.json and
-    DIR/report.md and returns the results."""
+    """`trials` assemblies at random placements and holes (scene seeds FIRST_TRIAL_SEED
+    onwards), in `workers` processes; writes DIR/results.json and DIR/report.md and returns
+    the results (the same for any number of workers)."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    find_holes = make_detector(detector)
-    rows = []
-    for i in range(trials):
-        run = assemble_in_twin(skill, FIRST_TRIAL_SEED + i, find_holes)
-        rows.append(trial_record(run))
-        if progress is not None:
-            progress(i, run)
+    seeds = range(FIRST_TRIAL_SEED, FIRST_TRIAL_SEED + trials)
+    rows: list[dict[str, Any]] = []
+    if workers <= 1:
+        find_holes = make_detector(detector)
+        for i, seed in enumerate(seeds):
+            rows.append(trial_record(assemble_in_twin(skill, seed, find_holes)))
+            if progress is not None:
+                progress(i, rows[-1])
+    else:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(
+            workers,
+            multiprocessing.get_context("spawn"),
+            initializer=_start_worker,
+            initargs=(skill.to_dict(), detector),
+        ) as pool:
+            for i, row in enumerate(pool.map(_trial, seeds)):
+                rows.append(row)
+                if progress is not None:
+                    progress(i, row)
     successes = sum(row["success"] for row in rows)
     results = {
         "format": "hrca.experiment.generalization",
