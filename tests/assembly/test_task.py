@@ -118,3 +118,16 @@ def test_a_pedal_timeout_holds(skill):
         twin.SimulatedWorker = original
     assert_safe_hold(run, "no pedal press within 2 s waiting for the second bar and the nut")
     assert np.isfinite(run.outcome.final_pose.position).all()
+
+
+def test_not_deep_enough_backs_off_and_holds(skill, caplog):
+    """A hole reported 12 mm deeper than it is: the bolt stops short of the expected depth;
+    the robot backs off from where it was commanded, out of the hole, and holds."""
+    from hrca.sim.scene import sample_scene
+
+    truth = sample_scene(14).hole_poses()[0]
+    deep = Pose(truth.position - np.array([0.0, 0.0, 0.012]), truth.quaternion)
+    run = assemble_in_twin(skill, 14, FakeDetector({0: deep}), hole=0)
+    assert_safe_hold(run, "not inserted")
+    assert "could not back off" not in caplog.text
+    assert run.outcome.final_pose.position[2] > truth.position[2] + 0.002

@@ -251,7 +251,7 @@ class AssemblyTask:
                     raise StepFailedError("the F/T reading is broken (NaN or saturated)")
                 force = float(np.linalg.norm(values[:3]))
                 if force > s.force_limit:
-                    self._back_off(T_base_hole)
+                    self._back_off(T_base_hole, plan.pose(k))
                     raise StepFailedError(
                         f"contact force {force:.1f} N above the {s.force_limit:.0f} N limit; "
                         f"backed off {1e3 * s.back_off:.0f} mm along the hole's axis"
@@ -265,7 +265,7 @@ class AssemblyTask:
             outcome.wrenches = np.array(wrenches).reshape(-1, 6)
         depth, lateral = _depth_and_lateral(robot.state().tool.position, T_base_hole)
         if depth < s.success_depth or lateral > s.success_lateral:
-            self._back_off(T_base_hole)
+            self._back_off(T_base_hole, plan.pose(len(plan) - 1))
             raise StepFailedError(
                 f"not inserted: tip {1e3 * depth:.1f} mm below the opening (need "
                 f"{1e3 * s.success_depth:.0f}), {1e3 * lateral:.2f} mm off the axis"
@@ -318,13 +318,15 @@ class AssemblyTask:
                     f"no pedal press within {self.settings.pedal_timeout:.0f} s waiting for {what}"
                 )
 
-    def _back_off(self, T_base_hole: Pose) -> None:
-        """Withdraw `back_off` along the hole's axis from where the tool is, slowly."""
+    def _back_off(self, T_base_hole: Pose, commanded: Pose) -> None:
+        """Withdraw slowly along the hole's axis, from the last `commanded` pose to
+        `back_off` above where the tool is (in stiffness mode the two differ by the
+        spring's stretch)."""
         tool = self.robot.state().tool
         up = quat_rotate(T_base_hole.quaternion, [0.0, 0.0, self.settings.back_off])
         goal = Pose(tool.position + up, tool.quaternion)
         try:
-            self._follow(straight_line(tool, goal, 0.02, self.robot.period))
+            self._follow(straight_line(commanded, goal, 0.02, self.robot.period))
         except UnreachablePoseError:
             log.warning("could not back off; holding where the tool is")
 
