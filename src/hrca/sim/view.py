@@ -140,20 +140,14 @@ def depth_to_millimetres(depth: np.ndarray) -> np.ndarray:
     )
 
 
-def view_document(
-    seed: int, scene: Scene, frame: RGBDFrame, labels: SemanticLabels, noise: DepthNoise | None
-) -> dict[str, Any]:
-    """The camera.json document of a frame (see the module docstring)."""
+def camera_fields(frame: RGBDFrame, noise: DepthNoise | None) -> dict[str, Any]:
+    """What a camera JSON says of the frame: ``image`` size, pinhole ``intrinsics``,
+    ``T_base_camera`` (the optical frame) and the ``depth`` encoding (with the noise model,
+    or None). Shared by ``hrca sim view`` and the synthetic datasets."""
     k = frame.intrinsics
     if frame.T_base_camera is None:
         raise InvalidInputError("the frame has no camera pose (T_base_camera)")
-    bar = scene.bar
     return {
-        "format": FORMAT,
-        "version": VERSION,
-        "seed": seed,
-        "time": frame.time,
-        "files": {"color": COLOR_FILE, "depth": DEPTH_FILE, "segmentation": SEGMENTATION_FILE},
         "image": {"width": k.width, "height": k.height},
         "intrinsics": {
             "model": "pinhole",
@@ -174,6 +168,21 @@ def view_document(
             "along": "optical axis (z of the camera frame)",
             "noise": None if noise is None else noise.to_dict(),
         },
+    }
+
+
+def view_document(
+    seed: int, scene: Scene, frame: RGBDFrame, labels: SemanticLabels, noise: DepthNoise | None
+) -> dict[str, Any]:
+    """The camera.json document of a frame (see the module docstring)."""
+    bar = scene.bar
+    return {
+        "format": FORMAT,
+        "version": VERSION,
+        "seed": seed,
+        "time": frame.time,
+        "files": {"color": COLOR_FILE, "depth": DEPTH_FILE, "segmentation": SEGMENTATION_FILE},
+        **camera_fields(frame, noise),
         "labels": list(labels.names),
         "bar": {
             "length": bar.length,

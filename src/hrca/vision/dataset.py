@@ -57,10 +57,10 @@ from hrca.geometry import Pose, quat_exp, quat_multiply
 from hrca.hardware.interfaces import CameraIntrinsics, RGBDFrame
 from hrca.jsonfile import write_json
 from hrca.sim.arm import READY
-from hrca.sim.camera import D435_NOISE, DEPTH_UNIT, SimRGBDCamera
+from hrca.sim.camera import D435_NOISE, SimRGBDCamera
 from hrca.sim.cell import SimCell
 from hrca.sim.scene import BarGeometry, PlacementRanges, Scene, random_appearance
-from hrca.sim.view import depth_to_millimetres
+from hrca.sim.view import camera_fields, depth_to_millimetres
 from hrca.vision.labelme import (
     HOLE_LABEL,
     Annotation,
@@ -398,46 +398,19 @@ def paint_markings(color: NDArray, table: NDArray, rng: np.random.Generator, cou
     return out
 
 
-def _pose(pose: Pose) -> dict[str, list[float]]:
-    return {
-        "position": [float(x) for x in pose.position],
-        "quaternion_wxyz": [float(q) for q in pose.quaternion],
-    }
-
-
 def camera_document(sample: SyntheticFrame, config: SynthConfig) -> dict[str, Any]:
     """The NNNNN_camera.json document of a synthetic frame (see the module docstring)."""
     frame, scene = sample.frame, sample.scene
-    k = frame.intrinsics
     return {
         "format": CAMERA_FORMAT,
         "version": VERSION,
-        "image": {"width": k.width, "height": k.height},
-        "intrinsics": {
-            "model": "pinhole",
-            "fx": k.fx,
-            "fy": k.fy,
-            "cx": k.cx,
-            "cy": k.cy,
-            "distortion": list(k.distortion),
-            "pixel_centres": "integer (u, v) = (column, row); (0, 0) is the top-left pixel",
-        },
-        "T_base_camera": {
-            **_pose(frame.T_base_camera),
-            "frame": "optical: x right, y down, z forward",
-        },
-        "depth": {
-            "unit": DEPTH_UNIT,
-            "invalid": 0,
-            "along": "optical axis (z of the camera frame)",
-            "noise": D435_NOISE.to_dict() if config.depth_noise else None,
-        },
+        **camera_fields(frame, D435_NOISE if config.depth_noise else None),
         "scene": {
             "seed": scene.seed,
             "bar": {**asdict(scene.bar), "hole_radius": scene.bar.hole_radius},
-            "T_base_bar": _pose(scene.T_base_bar),
+            "T_base_bar": scene.T_base_bar.to_dict(),
             "holes": [
-                {"index": i, **_pose(pose), "visible_fraction": float(f)}
+                {"index": i, **pose.to_dict(), "visible_fraction": float(f)}
                 for i, (pose, f) in enumerate(
                     zip(scene.hole_poses(), sample.visible_fraction, strict=True)
                 )
