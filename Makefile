@@ -43,6 +43,9 @@ bench: setup
 	$(BIN)/python -m pip install --quiet -e '.[test,lasa,bench]'
 	$(BIN)/python benchmarks/dmp_vs_peers.py
 	$(BIN)/python benchmarks/sim_speed.py
+	$(BIN)/python benchmarks/ktc_step.py
+	$(BIN)/python benchmarks/vision_speed.py
+	$(BIN)/python benchmarks/localization_accuracy.py
 
 lasa: setup
 	$(BIN)/hrca lasa
