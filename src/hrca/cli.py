@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Annotated
 
@@ -13,12 +15,26 @@ from rich.table import Table
 from hrca import __version__
 from hrca.errors import HrcaError
 
+#: The options every command that can drive the real cell takes.
+Backend = Annotated[str, typer.Option(help="sim (the MuJoCo twin) or melfa (the real cell).")]
+CellFile = Annotated[Path | None, typer.Option(help="Cell file (TOML) for --backend melfa.")]
+
 app = typer.Typer(
     help="hrca: human-robot collaborative assembly by imitation learning and force control.",
     no_args_is_help=True,
     add_completion=False,
 )
 console = Console()
+
+
+@contextlib.contextmanager
+def _clean_errors() -> Iterator[None]:
+    """Turn hrca's errors and file errors into one red line and exit status 1."""
+    try:
+        yield
+    except (HrcaError, OSError) as error:
+        console.print(f"[red]error:[/red] {error}")
+        raise typer.Exit(1) from error
 
 
 def _version(value: bool) -> None:
@@ -48,12 +64,8 @@ def dmp_demo(
     """Learn a 6-DoF DMP from one demonstration and send it to new goals (writes a plot)."""
     from hrca.experiments.dmp_demo import run_dmp_demo
 
-    try:
-        with console.status("fitting the DMP and rolling it out"):
-            report = run_dmp_demo(np.random.default_rng(seed), out, goals)
-    except (HrcaError, OSError) as error:
-        console.print(f"[red]error:[/red] {error}")
-        raise typer.Exit(1) from error
+    with _clean_errors(), console.status("fitting the DMP and rolling it out"):
+        report = run_dmp_demo(np.random.default_rng(seed), out, goals)
     console.print(
         f"Reproduction of the demonstration: {report.reproduction_mm:.5f} mm, "
         f"{report.reproduction_deg:.6f}° RMSE"
@@ -129,7 +141,7 @@ def demo(
     from hrca.experiments.generalization import demonstrate_and_learn
     from hrca.vision.pipeline import make_detector
 
-    try:
+    with _clean_errors():
         with console.status("1/3 teaching: the simulated worker guides the robot (KTC)"):
             skill = demonstrate_and_learn(out)
         console.print(
@@ -145,9 +157,6 @@ def demo(
                 run = assemble_in_twin(skill, seed + i, find_holes)
                 write_run(out / f"run_{i}", run.outcome, {"scene_seed": run.seed})
                 done.append(run)
-    except (HrcaError, OSError) as error:
-        console.print(f"[red]error:[/red] {error}")
-        raise typer.Exit(1) from error
     console.print(_twin_table(f"{runs} assemblies in the twin ({detector} detector)", done))
     ok = sum(run.outcome.success for run in done)
     console.print(f"{ok}/{runs} assembled. Run folders: {out}/run_*/ (run.json, insertion.png)")
@@ -163,13 +172,10 @@ def learn(
     from hrca.assembly.skill import Skill
     from hrca.recording import read_demonstration
 
-    try:
+    with _clean_errors():
         demo = read_demonstration(demonstration)
         skill = Skill.from_demonstration(demo, n_basis, {"file": str(demonstration)})
         skill.save(out)
-    except (HrcaError, OSError) as error:
-        console.print(f"[red]error:[/red] {error}")
-        raise typer.Exit(1) from error
     console.print(
         f"Learned from {len(demo)} samples ({skill.source['duration_s']:.1f} s of motion): {out}"
     )
@@ -218,12 +224,8 @@ def _assemble_on_cell(config_path: Path, skill, target: int | None, find_holes):
 def assemble(
     skill_path: Annotated[Path, typer.Option("--skill", help="Skill file (JSON).")],
     hole: Annotated[str, typer.Option(help="Target hole: 0, 1, 2 or random.")] = "random",
-    backend: Annotated[
-        str, typer.Option(help="sim (the MuJoCo twin) or melfa (the real cell).")
-    ] = "sim",
-    config: Annotated[
-        Path | None, typer.Option(help="Cell file (TOML) for --backend melfa.")
-    ] = None,
+    backend: Backend = "sim",
+    config: CellFile = None,
     seed: Annotated[int, typer.Option(help="Scene seed (bar placement) in the twin.")] = 1,
     detector: Annotated[str, typer.Option(help="learned or classical.")] = "learned",
     out: Annotated[Path, typer.Option(help="Run folder.")] = Path("out/assembly"),
@@ -234,7 +236,7 @@ def assemble(
     from hrca.assembly.twin import assemble_in_twin
     from hrca.vision.pipeline import make_detector
 
-    try:
+    with _clean_errors():
         if backend not in ("sim", "melfa"):
             raise HrcaError(f"backend must be 'sim' or 'melfa', got {backend!r}")
         if backend == "melfa" and config is None:
@@ -255,9 +257,6 @@ def assemble(
         with console.status("assembling"):
             run = assemble_in_twin(skill, seed, find_holes, target)
         write_run(out, run.outcome, {"scene_seed": seed})
-    except (HrcaError, OSError) as error:
-        console.print(f"[red]error:[/red] {error}")
-        raise typer.Exit(1) from error
     console.print(_twin_table("Assembly in the twin", [run]))
     console.print(f"Run folder: {out}")
     if not run.outcome.success:
@@ -317,12 +316,8 @@ def sim_view(
     from hrca.sim.camera import D435_NOISE
     from hrca.sim.view import export_view
 
-    try:
-        with console.status("rendering the cell"):
-            report = export_view(seed, out, D435_NOISE if noise else None)
-    except (HrcaError, OSError) as error:
-        console.print(f"[red]error:[/red] {error}")
-        raise typer.Exit(1) from error
+    with _clean_errors(), console.status("rendering the cell"):
+        report = export_view(seed, out, D435_NOISE if noise else None)
     k = report.frame.intrinsics
     console.print(
         f"Scene {seed}: target hole {report.scene.target_hole}; {k.width} × {k.height} px, "
@@ -386,12 +381,8 @@ def teach(
     controller: Annotated[
         str, typer.Option(help="ktc (admittance) or native (teach mode; sim only).")
     ] = "ktc",
-    backend: Annotated[
-        str, typer.Option(help="sim (the MuJoCo twin) or melfa (the real cell).")
-    ] = "sim",
-    config: Annotated[
-        Path | None, typer.Option(help="Cell file (TOML) for --backend melfa.")
-    ] = None,
+    backend: Backend = "sim",
+    config: CellFile = None,
     seed: Annotated[int, typer.Option(help="Scene seed (bar placement).")] = 0,
     person: Annotated[int, typer.Option(help="Seed of the simulated person.")] = 1,
 ) -> None:
@@ -400,7 +391,7 @@ def teach(
     from hrca.experiments.ktc import measures
     from hrca.experiments.ktc import teach as record_demonstration
 
-    try:
+    with _clean_errors():
         if backend == "melfa":
             if config is None or controller != "ktc":
                 raise HrcaError("--backend melfa needs --config cell.toml and --controller ktc")
@@ -410,9 +401,6 @@ def teach(
             raise HrcaError(f"backend must be 'sim' or 'melfa', got {backend!r}")
         with console.status(f"teaching with {controller}"):
             run = record_demonstration(controller, seed, person, out)
-    except (HrcaError, OSError) as error:
-        console.print(f"[red]error:[/red] {error}")
-        raise typer.Exit(1) from error
     figures = measures(run)
     console.print(
         f"{'Inserted' if run.inserted else 'Not inserted'} after {figures['time_s']:.2f} s; "
@@ -490,12 +478,8 @@ def experiment_writing(
     """The paper's contact-rich example: write a word on a whiteboard, z under force control."""
     from hrca.experiments.writing import writing_experiment
 
-    try:
-        with console.status(f"writing '{word}'"):
-            results = writing_experiment(out, word, force)
-    except (HrcaError, OSError) as error:
-        console.print(f"[red]error:[/red] {error}")
-        raise typer.Exit(1) from error
+    with _clean_errors(), console.status(f"writing '{word}'"):
+        results = writing_experiment(out, word, force)
     f, e = results["contact_force_n"], results["trace_error_mm"]
     console.print(
         f"Board force {f['mean']:.2f} ± {f['std']:.2f} N (set {force:.1f} N), in contact "
@@ -522,7 +506,7 @@ def experiment_generalization(
     from hrca.experiments.generalization import demonstrate_and_learn, generalization_experiment
 
     start = time.monotonic()
-    try:
+    with _clean_errors():
         if skill_path is None:
             with console.status("teaching the demonstration (KTC, simulated worker)"):
                 skill = demonstrate_and_learn(out)
@@ -534,9 +518,6 @@ def experiment_generalization(
                 status.update(f"trial {i + 1}/{trials}: {'ok' if row['success'] else 'failed'}")
 
             results = generalization_experiment(skill, trials, out, detector, progress, workers)
-    except (HrcaError, OSError) as error:
-        console.print(f"[red]error:[/red] {error}")
-        raise typer.Exit(1) from error
     console.print(
         f"{results['successes']}/{trials} assembled ({100 * results['success_rate']:.1f} %) in "
         f"{time.monotonic() - start:.0f} s. Written to {out}/results.json and report.md"
@@ -562,7 +543,7 @@ def detect(
     from hrca.vision.overlay import draw_detections
     from hrca.vision.pipeline import make_detector
 
-    try:
+    with _clean_errors():
         if backend != "sim":
             raise HrcaError(f"backend {backend!r} is not available for detect; use 'sim'")
         find_holes = make_detector(detector)
@@ -576,9 +557,6 @@ def detect(
             else:
                 shot = detect_frame(cell, camera, find_holes)
         Image.fromarray(draw_detections(shot.frame, shot.detections)).save(out / "overlay.png")
-    except (HrcaError, OSError) as error:
-        console.print(f"[red]error:[/red] {error}")
-        raise typer.Exit(1) from error
     table = Table(title=f"Holes found ({detector}), base frame")
     for column in ("hole", "x [mm]", "y [mm]", "z [mm]", "confidence", "error [mm]"):
         table.add_column(column, justify="right")
@@ -617,14 +595,10 @@ def experiment_detection_range(
     classical side by side."""
     from hrca.experiments.detection_range import detection_range_experiment
 
-    try:
-        with console.status("rendering and detecting") as status:
-            detection_range_experiment(
-                out, scenes=scenes, progress=lambda a: status.update(f"angle {a:g}° done")
-            )
-    except (HrcaError, OSError) as error:
-        console.print(f"[red]error:[/red] {error}")
-        raise typer.Exit(1) from error
+    with _clean_errors(), console.status("rendering and detecting") as status:
+        detection_range_experiment(
+            out, scenes=scenes, progress=lambda a: status.update(f"angle {a:g}° done")
+        )
     console.print((out / "report.md").read_text(encoding="utf-8"))
     console.print(f"Written to {out}/results.json, report.md and detection_range.png")
 
@@ -647,13 +621,9 @@ def vision_synth(
 
     from hrca.vision.dataset import synthesize
 
-    try:
-        with Progress(console=console) as bar:
-            task = bar.add_task("rendering", total=n)
-            files = synthesize(n, seed, out, lambda done, total: bar.update(task, completed=done))
-    except (HrcaError, OSError) as error:
-        console.print(f"[red]error:[/red] {error}")
-        raise typer.Exit(1) from error
+    with _clean_errors(), Progress(console=console) as bar:
+        task = bar.add_task("rendering", total=n)
+        files = synthesize(n, seed, out, lambda done, total: bar.update(task, completed=done))
     console.print(f"Wrote {len(files)} labelled frames to {out}")
 
 
@@ -680,7 +650,7 @@ def vision_train(
     from hrca.vision.model import ModelConfig
     from hrca.vision.train import TrainConfig, train
 
-    try:
+    with _clean_errors():
         model_config = (
             ModelConfig.resnet50()
             if architecture == "resnet50_fpn"
@@ -697,9 +667,6 @@ def vision_train(
                 init,
                 lambda step, total, losses: bar.update(task, completed=step),
             )
-    except (HrcaError, OSError) as error:
-        console.print(f"[red]error:[/red] {error}")
-        raise typer.Exit(1) from error
     losses = ", ".join(f"{k} {v:.3f}" for k, v in result.final_losses.items())
     console.print(
         f"{result.steps} steps in {result.wall_time_s / 60:.1f} min; final losses: {losses}. "
@@ -720,12 +687,8 @@ def vision_eval(
     from hrca.vision.evaluate import evaluate
     from hrca.vision.model import SHIPPED_MODEL
 
-    try:
-        with console.status("evaluating"):
-            result = evaluate(model or SHIPPED_MODEL, data, score)
-    except (HrcaError, OSError) as error:
-        console.print(f"[red]error:[/red] {error}")
-        raise typer.Exit(1) from error
+    with _clean_errors(), console.status("evaluating"):
+        result = evaluate(model or SHIPPED_MODEL, data, score)
     table = Table(title=f"{result.frames} frames, {result.holes} holes")
     table.add_column("measure")
     table.add_column("value", justify="right")
