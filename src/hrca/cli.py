@@ -95,15 +95,8 @@ def dmp_demo(
 
 def _twin_table(title: str, runs) -> Table:
     table = Table(title=title)
-    for column in (
-        "run",
-        "hole",
-        "bar yaw [°]",
-        "found [mm]",
-        "final [mm]",
-        "held [mm]",
-        "outcome",
-    ):
+    table.caption = "found: hole localisation error; final: tip off the goal; held: bolt moved"
+    for column in ("run", "hole", "yaw °", "found mm", "final mm", "held mm", "outcome"):
         table.add_column(column, justify="right")
     for i, run in enumerate(runs):
         out = run.outcome
