@@ -185,7 +185,7 @@ class AssemblyTask:
             outcome.step = Step.DONE
             outcome.message = f"hole {outcome.hole}: inserted, held and released"
             self.on_step(Step.DONE)
-        except (StepFailedError, HrcaError) as error:
+        except HrcaError as error:  # StepFailedError and the devices' errors
             self.robot.hold()
             outcome.step = Step.FAILED
             outcome.message = f"{step.value}: {error}"
