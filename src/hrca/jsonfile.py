@@ -48,6 +48,26 @@ def _umask() -> int:
     return mask
 
 
+def read_json_object(path: str | os.PathLike) -> dict[str, Any]:
+    """Read a JSON file that holds an object (any JSON, hrca's or another tool's).
+
+    Raises
+    ------
+    FileNotFoundError
+        If there is no such file.
+    FileFormatError
+        If the file is not JSON or does not hold an object.
+    """
+    path = Path(path)
+    try:
+        document = json.loads(path.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as error:
+        raise FileFormatError(f"{path} is not a valid JSON file: {error}") from error
+    if not isinstance(document, dict):
+        raise FileFormatError(f"{path} must hold a JSON object, got {type(document).__name__}")
+    return document
+
+
 def read_json(path: str | os.PathLike, expected_format: str, versions: set[int]) -> dict[str, Any]:
     """Read a document written by `write_json`, checking its format and version.
 
@@ -59,12 +79,7 @@ def read_json(path: str | os.PathLike, expected_format: str, versions: set[int])
         If the file is not JSON, not an object, or of another format or an unsupported version.
     """
     path = Path(path)
-    try:
-        document = json.loads(path.read_text(encoding="utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as error:
-        raise FileFormatError(f"{path} is not a valid JSON file: {error}") from error
-    if not isinstance(document, dict):
-        raise FileFormatError(f"{path} must hold a JSON object, got {type(document).__name__}")
+    document = read_json_object(path)
     found = document.get("format")
     if found != expected_format:
         raise FileFormatError(f"{path} has format {found!r}, expected {expected_format!r}")

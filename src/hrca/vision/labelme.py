@@ -24,7 +24,6 @@ from __future__ import annotations
 import base64
 import binascii
 import io
-import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,7 +36,7 @@ from numpy.typing import NDArray
 from PIL import Image, UnidentifiedImageError
 
 from hrca.errors import FileFormatError, InvalidInputError
-from hrca.jsonfile import write_json
+from hrca.jsonfile import read_json_object, write_json
 
 #: The labelme version written into the files (the format of labelme 5).
 LABELME_VERSION = "5.5.0"
@@ -205,12 +204,7 @@ def read_labelme(path: str | os.PathLike) -> Annotation:
         and the shape).
     """
     path = Path(path)
-    try:
-        document = json.loads(path.read_text(encoding="utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as error:
-        raise FileFormatError(f"{path} is not a valid JSON file: {error}") from error
-    if not isinstance(document, dict):
-        raise FileFormatError(f"{path}: a labelme file holds a JSON object")
+    document = read_json_object(path)
     for name in ("shapes", "imagePath", "imageHeight", "imageWidth"):
         if name not in document:
             raise FileFormatError(f"{path} is not a labelme file: no field {name!r}")
