@@ -171,12 +171,9 @@ def write_word(
             nonlocal k
             target = plan[min(k, len(plan) - 1)]
             tool = cell.tool_pose().position
-            twist = np.empty(6)
-            mujoco.mj_objectVelocity(
-                cell.model, cell.data, mujoco.mjtObj.mjOBJ_SITE, cell.tcp_site, twist, 0
-            )
+            tool_velocity, _ = cell.tool_velocity()
             tremor = 0.3 * np.sin(2 * np.pi * tremor_frequency * cell.time + tremor_phase)
-            hand = 800.0 * (target - tool[:2]) - 60.0 * twist[3:5] + tremor
+            hand = 800.0 * (target - tool[:2]) - 60.0 * tool_velocity[:2] + tremor
             cell.push(np.array([*hand, 0.0]))
             times.append(state.time)
             tips.append(tool.copy())

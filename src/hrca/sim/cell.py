@@ -138,6 +138,14 @@ class SimCell:
         from its head; equal to `tool_pose()` while held (for tests and evaluation only)."""
         return self._site_pose(self.bolt_tip_site)
 
+    def tool_velocity(self) -> tuple[NDArray, NDArray]:
+        """Linear (3,) [m/s] and angular (3,) [rad/s] velocity of the TCP, base frame."""
+        twist = np.empty(6)  # MuJoCo's order: angular, then linear
+        mujoco.mj_objectVelocity(
+            self.model, self.data, mujoco.mjtObj.mjOBJ_SITE, self.tcp_site, twist, 0
+        )
+        return twist[3:], twist[:3]
+
     def _site_pose(self, site: int) -> Pose:
         quaternion = np.empty(4)
         mujoco.mju_mat2Quat(quaternion, self.data.site_xmat[site])

@@ -28,7 +28,6 @@ from __future__ import annotations
 import bisect
 from dataclasses import dataclass
 
-import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
@@ -334,18 +333,15 @@ class SimulatedOperator:
         self._effort[3:] = _clamp_norm(self._effort[3:], p.max_torque)
 
         # The hand's impedance on the tool it holds, now.
-        twist = np.empty(6)
-        mujoco.mj_objectVelocity(
-            cell.model, cell.data, mujoco.mjtObj.mjOBJ_SITE, cell.tcp_site, twist, 0
-        )
+        tool_velocity, tool_angular = cell.tool_velocity()
         force = (
             p.stiffness * (self.intention.position - tool.position)
-            + p.damping * (velocity - twist[3:])
+            + p.damping * (velocity - tool_velocity)
             + self._effort[:3]
         )
         torque = (
             p.rotational_stiffness * _tilt(self.intention.quaternion, tool.quaternion)
-            + p.rotational_damping * (angular - twist[:3])
+            + p.rotational_damping * (angular - tool_angular)
             + self._effort[3:]
         )
         force = _clamp_norm(_clamp_norm(force, p.max_force) + self.tremor(now), p.max_force)
