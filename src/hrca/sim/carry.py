@@ -3,6 +3,8 @@ hand-over), and where the holes are while it is carried."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import mujoco
 import numpy as np
 
@@ -27,5 +29,4 @@ def hole_poses_now(cell: SimCell) -> list[Pose]:
     bar = cell.model.body("bar").id
     quaternion = np.empty(4)
     mujoco.mju_mat2Quat(quaternion, cell.data.xmat[bar])
-    T_base_bar = Pose(cell.data.xpos[bar].copy(), quaternion)
-    return [T_base_bar @ Pose([x, 0.0, 0.0]) for x in cell.scene.bar.hole_offsets()]
+    return replace(cell.scene, T_base_bar=Pose(cell.data.xpos[bar].copy(), quaternion)).hole_poses()
