@@ -4,6 +4,7 @@ import numpy as np
 
 from hrca.experiments.tracking import detect_frame, track_handover
 from hrca.sim.camera import SimRGBDCamera
+from hrca.sim.carry import hole_poses_now
 from hrca.sim.cell import SimCell
 from hrca.vision.overlay import draw_detections
 from hrca.vision.pipeline import ClassicalHoleDetector
@@ -22,11 +23,17 @@ def test_a_frame_gives_the_three_holes_within_a_millimetre():
 
 def test_the_holes_are_tracked_while_the_bar_is_carried():
     cell = SimCell.from_seed(22)
-    start = [pose.position.copy() for pose in cell.scene.hole_poses()]
+    start = cell.scene.hole_poses()[1].position.copy()
+    detect = ClassicalHoleDetector()
+    seen = []  # where the middle hole truly was at each frame
+
+    def detector(frame):
+        seen.append(np.linalg.norm(hole_poses_now(cell)[1].position - start))
+        return detect(frame)
+
     with SimRGBDCamera(cell, np.random.default_rng(22)) as camera:
-        result = track_handover(cell, camera, ClassicalHoleDetector(), duration=1.0)
+        result = track_handover(cell, camera, detector, duration=1.0)
     assert result.frames >= 2
     assert result.median_error < 0.001
     assert result.all_found > 0.9
-    moved = [np.linalg.norm(p.position - s) for p, s in zip(result.last.truth, start, strict=True)]
-    assert max(moved) > 0.005  # the bar really was carried
+    assert max(seen) > 0.005  # the bar really was carried (out and back)
