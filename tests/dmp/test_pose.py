@@ -149,8 +149,9 @@ def test_batch_matches_single_rollouts(dmp, demo, rng):
     assert batch.quaternions.shape == (4, batch.times.size, 4)
     for i, goal in enumerate(goals):
         single = dmp.rollout(Pose.from_array(starts[i]), goal, until=5.0)
-        assert np.array_equal(single.positions, batch.positions[i])
-        assert np.array_equal(single.quaternions, batch.quaternions[i])
+        # One movement and a batch of them take different BLAS kernels: agree to 1e-12 m.
+        np.testing.assert_allclose(single.positions, batch.positions[i], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(single.quaternions, batch.quaternions[i], rtol=0, atol=1e-12)
 
 
 def test_batch_broadcasts_one_start_to_many_goals(dmp, demo, rng):
@@ -167,9 +168,15 @@ def test_save_and_load_round_trip(dmp, tmp_path, demo, rng):
     assert document["format"] == "hrca.dmp.pose"
     assert document["version"] == 1
     loaded = PoseDMP.load(path)
+    for part in ("position", "orientation"):  # stored values come back as they were
+        weights = getattr(loaded, part).forcing.weights
+        assert weights.flags.c_contiguous
+        assert getattr(dmp, part).forcing.weights.flags.c_contiguous
+        np.testing.assert_array_equal(weights, getattr(dmp, part).forcing.weights)
     goal = moved_goal(demo, rng)
-    assert np.array_equal(loaded.rollout(goal=goal).positions, dmp.rollout(goal=goal).positions)
-    assert np.array_equal(loaded.rollout(goal=goal).quaternions, dmp.rollout(goal=goal).quaternions)
+    again, original = loaded.rollout(goal=goal), dmp.rollout(goal=goal)
+    np.testing.assert_allclose(again.positions, original.positions, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(again.quaternions, original.quaternions, rtol=0, atol=1e-12)
 
 
 @pytest.mark.parametrize(

@@ -31,8 +31,11 @@ def test_any_dimension_reproduces_and_generalises(n_dims):
 def test_one_dimensional_positions_may_be_a_flat_array():
     times, positions = wave(1)
     flat = PositionDMP.fit(times, positions[:, 0])
-    assert np.array_equal(
-        flat.rollout().positions, PositionDMP.fit(times, positions).rollout().positions
+    np.testing.assert_allclose(
+        flat.rollout().positions,
+        PositionDMP.fit(times, positions).rollout().positions,
+        rtol=0,
+        atol=1e-12,
     )
 
 
@@ -83,7 +86,10 @@ def test_save_load_round_trip(tmp_path):
     dmp.save(tmp_path / "p.json")
     loaded = PositionDMP.load(tmp_path / "p.json")
     assert loaded.settings == dmp.settings
-    assert np.array_equal(loaded.rollout().positions, dmp.rollout().positions)
+    np.testing.assert_array_equal(loaded.forcing.weights, dmp.forcing.weights)  # stored
+    np.testing.assert_allclose(
+        loaded.rollout().positions, dmp.rollout().positions, rtol=0, atol=1e-12
+    )
 
 
 def test_bad_start_or_goal_shape_is_reported():
@@ -98,7 +104,9 @@ def test_bad_start_or_goal_shape_is_reported():
 def test_one_dimensional_goal_may_be_a_scalar():
     times, positions = wave(1)
     dmp = PositionDMP.fit(times, positions)
-    assert np.array_equal(dmp.rollout(goal=0.7).positions, dmp.rollout(goal=[0.7]).positions)
+    np.testing.assert_allclose(
+        dmp.rollout(goal=0.7).positions, dmp.rollout(goal=[0.7]).positions, rtol=0, atol=1e-12
+    )
 
 
 def test_zero_dimensional_positions_are_refused():

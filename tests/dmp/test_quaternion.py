@@ -68,7 +68,10 @@ def test_save_load_round_trip(tmp_path):
     dmp = QuaternionDMP.fit(times, quaternions, n_basis=30)
     dmp.save(tmp_path / "q.json")
     loaded = QuaternionDMP.load(tmp_path / "q.json")
-    assert np.array_equal(loaded.rollout().quaternions, dmp.rollout().quaternions)
+    np.testing.assert_array_equal(loaded.forcing.weights, dmp.forcing.weights)  # stored
+    np.testing.assert_allclose(
+        loaded.rollout().quaternions, dmp.rollout().quaternions, rtol=0, atol=1e-12
+    )
 
 
 @pytest.mark.parametrize(

@@ -2,6 +2,8 @@
 
 import json
 
+import pytest
+
 from hrca.experiments.generalization import generalization_experiment
 
 
@@ -26,4 +28,14 @@ def test_two_trials_write_the_results(skill, tmp_path):
 def test_workers_give_the_same_results(skill, tmp_path):
     one = generalization_experiment(skill, 2, tmp_path / "one", detector="classical")
     two = generalization_experiment(skill, 2, tmp_path / "two", detector="classical", workers=2)
-    assert one["per_trial"] == two["per_trial"]
+    # Outcomes, holes and messages are the same; the figures were computed in other
+    # processes (another skill object, loaded from its dict): equal to a nanometre (1e-6 mm)
+    # and a micro-degree.
+    assert len(one["per_trial"]) == len(two["per_trial"])
+    for a, b in zip(one["per_trial"], two["per_trial"], strict=True):
+        assert a.keys() == b.keys()
+        for key, value in a.items():
+            if isinstance(value, float):
+                assert b[key] == pytest.approx(value, rel=0, abs=1e-6), key
+            else:
+                assert b[key] == value, key

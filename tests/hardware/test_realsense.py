@@ -2,6 +2,7 @@
 metres, intrinsics; and clear errors without the SDK or the file."""
 
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -31,6 +32,8 @@ def test_playback_gives_the_recorded_frames(recording):
         captured = [camera.capture() for _ in frames]
         with pytest.raises(DeviceError, match="no more frames"):
             camera.capture()
+        statistics = camera.statistics()
+    assert statistics.delivered == len(frames)  # the frame sets the SDK mispaired are counted
     for frame, (colour, depth, stamp) in zip(captured, frames, strict=True):
         assert frame.color.dtype == np.uint8
         assert frame.color.shape == (480, 640, 3)
@@ -47,6 +50,25 @@ def test_playback_gives_the_recorded_frames(recording):
         assert np.all(frame.depth[:, :36] == 0.0)  # invalid stays invalid
         assert frame.time == pytest.approx(stamp / 1e3)
         assert frame.T_base_camera is T_base_camera
+
+
+def test_a_playback_loses_no_frame_when_the_process_stalls_as_it_starts(recording, monkeypatch):
+    """The process descheduled for longer than the whole recording (4 frames at 30 Hz) just
+    after the pipeline starts, as on a loaded machine: every frame still comes, because the
+    playback was not in real time from its start."""
+    import pyrealsense2 as rs
+
+    class StallingPipeline(rs.pipeline):
+        def start(self, *args):
+            profile = super().start(*args)
+            time.sleep(0.5)
+            return profile
+
+    monkeypatch.setattr(rs, "pipeline", StallingPipeline)
+    path, frames = recording
+    with RealSenseCamera(recording=path, timeout=3.0) as camera:
+        stamps = [camera.capture().time for _ in frames]
+    assert stamps == pytest.approx([stamp / 1e3 for _, _, stamp in frames])
 
 
 def test_a_missing_recording_is_a_clear_error(tmp_path):

@@ -30,10 +30,15 @@ REST_WIDTHS = 6.0
 
 
 class ForcingTerm:
-    """Weights (n_basis, n) on the radial basis of the phase."""
+    """Weights (n_basis, n) on the radial basis of the phase.
+
+    The weights are kept C-contiguous float64 however they were made (a solver's Fortran-order
+    result or a list read from a file), so a fitted term and the same term loaded from its
+    file multiply through the same BLAS kernel and give the same floats.
+    """
 
     def __init__(self, weights: NDArray, settings: DMPSettings) -> None:
-        self.weights = weights
+        self.weights = np.ascontiguousarray(weights, dtype=np.float64)
         self.settings = settings
         self.basis = RadialBasis(settings.n_basis, settings.alpha_s, settings.width)
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import fields, replace
 from typing import Any, Generic, Self, TypeVar
 
+import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from hrca.dmp.forcing import ForcingTerm
@@ -32,8 +33,8 @@ class Primitive(JsonDocument, Generic[Trajectory]):
     """
 
     def __init__(self, start: NDArray, goal: NDArray, forcing: ForcingTerm, tau: float, dt: float):
-        self.start = start
-        self.goal = goal
+        self.start = np.ascontiguousarray(start, dtype=np.float64)
+        self.goal = np.ascontiguousarray(goal, dtype=np.float64)
         self.forcing = forcing
         self.tau = tau
         self.dt = dt

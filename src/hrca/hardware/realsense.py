@@ -5,9 +5,10 @@ Debian's libusb-1.0-0).
 Colour (RGB, 8 bit) and depth at 640 × 480; depth is aligned to colour by the SDK
 (`rs.align`), turned into metres by the sensor's depth scale (float32, 0 where invalid);
 intrinsics are the colour stream's. A recording (``.db3`` from librealsense ≥ 2.56, ``.bag``
-from older ones) plays back not in real time: every recorded frame is delivered, however
-slowly it is read. A frame set whose colour and depth are more than half a frame apart
-(the SDK's frame matching pairs them so now and then) is skipped.
+from older ones) plays back not in real time, set before the pipeline starts: every recorded
+frame is delivered, however slowly it is read. A frame set that lacks colour or depth, or
+whose colour and depth are more than half a frame apart (the SDK's frame matching pairs them
+so now and then), is skipped and counted (`statistics`).
 
 Times: a live frame is stamped with the hrca clock when it arrives; a played-back frame with
 its recorded timestamp [s].
@@ -15,8 +16,8 @@ its recorded timestamp [s].
 
 from __future__ import annotations
 
-import datetime
 import logging
+from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
 from typing import Any
@@ -32,6 +33,18 @@ from hrca.validation import positive_float
 logger = logging.getLogger(__name__)
 
 WIDTH, HEIGHT = 640, 480
+
+
+@dataclass(frozen=True)
+class CaptureStatistics:
+    """Frame sets since `connect`: delivered as frames, and skipped because colour or depth
+    was missing (incomplete), their times were more than half a frame apart (unmatched), or
+    the colour frame was not newer than the last one delivered (repeated)."""
+
+    delivered: int = 0
+    incomplete: int = 0
+    unmatched: int = 0
+    repeated: int = 0
 
 
 def _import_realsense() -> ModuleType:
@@ -84,6 +97,7 @@ class RealSenseCamera(RGBDCamera):
         self._intrinsics: CameraIntrinsics | None = None
         self.depth_scale = 0.0
         self._last_time = -np.inf
+        self._counts = dict.fromkeys(("delivered", "incomplete", "unmatched", "repeated"), 0)
 
     @property
     def intrinsics(self) -> CameraIntrinsics:
@@ -118,19 +132,17 @@ class RealSenseCamera(RGBDCamera):
             config.enable_stream(rs.stream.color, WIDTH, HEIGHT, rs.format.rgb8, self.fps)
         pipeline = rs.pipeline()
         try:
+            if self.recording is not None:
+                # Not in real time before it starts: a playback started in real time runs on
+                # while this process is busy, and frames it played are not played again.
+                resolved = config.resolve(rs.pipeline_wrapper(pipeline))
+                resolved.get_device().as_playback().set_real_time(False)
             profile = pipeline.start(config)
         except RuntimeError as error:
             source = self.recording or f"camera {self.serial or '(any)'}"
             raise DeviceError(f"cannot start RealSense {source}: {error}") from error
         device = profile.get_device()
         try:
-            if self.recording is not None:
-                # Playback starts in real time with the pipeline: rewind once it is not.
-                playback = device.as_playback()
-                playback.pause()
-                playback.set_real_time(False)
-                playback.seek(datetime.timedelta(0))
-                playback.resume()
             self.depth_scale = float(device.first_depth_sensor().get_depth_scale())
             colour = profile.get_stream(rs.stream.color).as_video_stream_profile()
             k = colour.get_intrinsics()
@@ -144,6 +156,7 @@ class RealSenseCamera(RGBDCamera):
         self._pipeline = pipeline
         self._rs = rs
         self._last_time = -np.inf
+        self._counts = dict.fromkeys(self._counts, 0)
         logger.info("RealSense %s started", self.recording or self.serial or "camera")
 
     def close(self) -> None:
@@ -151,6 +164,10 @@ class RealSenseCamera(RGBDCamera):
         if self._pipeline is not None:
             self._pipeline.stop()
             self._pipeline = None
+
+    def statistics(self) -> CaptureStatistics:
+        """Frame sets delivered and skipped since `connect`."""
+        return CaptureStatistics(**self._counts)
 
     def capture(self) -> RGBDFrame:
         """The next frame: colour (480, 640, 3) uint8 RGB, depth (480, 640) float32 [m]
@@ -173,12 +190,18 @@ class RealSenseCamera(RGBDCamera):
             aligned = self._align.process(frames)
             colour, depth = aligned.get_color_frame(), aligned.get_depth_frame()
             if not colour or not depth:
-                continue
-            stamp = colour.get_timestamp()
-            if abs(stamp - depth.get_timestamp()) > half_frame_ms or stamp <= self._last_time:
-                continue
-            self._last_time = stamp
-            break
+                skipped = "incomplete"
+            elif abs(colour.get_timestamp() - depth.get_timestamp()) > half_frame_ms:
+                skipped = "unmatched"
+            elif colour.get_timestamp() <= self._last_time:
+                skipped = "repeated"
+            else:
+                break
+            self._counts[skipped] += 1
+            logger.debug("RealSense: skipped a frame set (%s)", skipped)
+        stamp = colour.get_timestamp()
+        self._last_time = stamp
+        self._counts["delivered"] += 1
         image = np.array(colour.get_data(), copy=True)
         kind = colour.get_profile().format()
         if kind == rs.format.bgr8:
