@@ -47,6 +47,7 @@ from hrca.errors import DeviceError, InvalidInputError
 from hrca.geometry import Pose
 from hrca.hardware.interfaces import CameraIntrinsics, RGBDCamera, RGBDFrame
 from hrca.sim.cell import SimCell
+from hrca.sim.gl import load_triton_first
 from hrca.sim.model import IMAGE_HEIGHT, IMAGE_WIDTH
 
 log = logging.getLogger(__name__)
@@ -471,6 +472,7 @@ class SimRGBDCamera(RGBDCamera):
                 f"the model's offscreen buffer is {model.vis.global_.offwidth} × "
                 f"{model.vis.global_.offheight} px, the camera needs {w} × {h}"
             )
+        load_triton_first()  # before Mesa's llvmpipe loads with the first context
         try:
             self._gl = mujoco.GLContext(w, h)
             self._gl.make_current()

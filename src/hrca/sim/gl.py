@@ -5,7 +5,9 @@ the first renderer; `hrca.sim` calls it on import. A user's own MUJOCO_GL is lef
 
 `load_triton_first`: Triton (which torchvision's detectors load) carries an LLVM of its own
 that crashes the process when it is loaded after Mesa's software renderer (llvmpipe, whose
-LLVM is loaded with the first EGL or OSMesa context); loaded before, both work.
+LLVM is loaded with the first EGL or OSMesa context); loaded before, both work. The camera
+calls it just before it makes its context, so processes that never render do not pay for
+it.
 """
 
 from __future__ import annotations
