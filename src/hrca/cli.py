@@ -65,7 +65,7 @@ def dmp_demo(
     from hrca.experiments.dmp_demo import run_dmp_demo
 
     with _clean_errors(), console.status("fitting the DMP and rolling it out"):
-        report = run_dmp_demo(np.random.default_rng(seed), out, goals)
+        report = run_dmp_demo(seed, out, goals)
     console.print(
         f"Reproduction of the demonstration: {report.reproduction_mm:.5f} mm, "
         f"{report.reproduction_deg:.6f}° RMSE"
@@ -531,6 +531,7 @@ def detect(
     from PIL import Image
 
     from hrca.experiments.tracking import detect_frame, track_handover
+    from hrca.randomness import Stream, stream
     from hrca.sim.camera import SimRGBDCamera
     from hrca.sim.cell import SimCell
     from hrca.vision.overlay import draw_detections
@@ -542,7 +543,7 @@ def detect(
         find_holes = make_detector(detector)
         cell = SimCell.from_seed(seed)
         out.mkdir(parents=True, exist_ok=True)
-        with SimRGBDCamera(cell, np.random.default_rng(seed)) as camera:
+        with SimRGBDCamera(cell, stream(seed, Stream.CAMERA_NOISE)) as camera:
             if live:
                 with console.status("tracking while the bar is carried"):
                     result = track_handover(cell, camera, find_holes, duration)

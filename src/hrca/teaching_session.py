@@ -10,11 +10,45 @@ from pathlib import Path
 import numpy as np
 
 from hrca.control.admittance import AdmittanceController, KTCStep, Stop
+from hrca.control.native_teach import NativeTeachModel
 from hrca.control.teaching import TeachingOutcome, run_teaching
 from hrca.errors import HrcaError
 from hrca.geometry import Pose
 from hrca.hardware.interfaces import ForceTorqueSensor, Robot, RobotState, StepSignal, Wrench
 from hrca.recording import DemonstrationWriter
+
+
+def open_demonstration(
+    out: Path,
+    robot_name: str,
+    sensor: ForceTorqueSensor,
+    controller: AdmittanceController | NativeTeachModel,
+    T_base_hole: Pose | None = None,
+) -> DemonstrationWriter:
+    """The demonstration file of one teaching run, described the same way by every writer:
+    with the KTC its gains and its control frame, in the native teach mode the drive train's
+    model as the gains; the sensor's frame and `T_tool_sensor` from `sensor`."""
+    if isinstance(controller, AdmittanceController):
+        gains = controller.gains
+        kind, frame = "ktc", gains.frame.name.lower()
+        described = {"stiffness": gains.stiffness, "accommodation": gains.accommodation}
+    else:
+        kind, frame = "native", "base"
+        described = {
+            name: getattr(controller, name)
+            for name in ("coulomb", "viscous", "gear_ratio", "rotor_inertia")
+        }
+    return DemonstrationWriter(
+        out,
+        robot=robot_name,
+        controller=kind,
+        gains=described,
+        T_tool_sensor=sensor.T_tool_sensor,
+        sensor_frame="sensor",
+        control_frame=frame,
+        T_base_hole=T_base_hole,
+        overwrite=True,
+    )
 
 
 def record_with_pedal(
@@ -43,17 +77,7 @@ def record_with_pedal(
         raise HrcaError(f"no pedal press within {start_timeout:.0f} s: teaching not started")
     state = robot.state()
     controller.tare(sensor.read().as_array(), state.tool)
-    gains = controller.gains
-    with DemonstrationWriter(
-        out,
-        robot=robot_name,
-        controller="ktc",
-        gains={"stiffness": gains.stiffness, "accommodation": gains.accommodation},
-        T_tool_sensor=sensor.T_tool_sensor,
-        sensor_frame="sensor",
-        control_frame=gains.frame.name.lower(),
-        overwrite=True,
-    ) as writer:
+    with open_demonstration(out, robot_name, sensor, controller) as writer:
         writer.event(state.time, "pedal")
 
         def on_cycle(state: RobotState, wrench: Wrench, step: KTCStep) -> bool:

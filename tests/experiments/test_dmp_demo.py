@@ -1,12 +1,10 @@
 """The DMP demo job reaches and holds every goal it picks."""
 
-import numpy as np
-
 from hrca.experiments.dmp_demo import run_dmp_demo
 
 
 def test_demo_reaches_all_goals(tmp_path):
-    report = run_dmp_demo(np.random.default_rng(11), tmp_path, n_goals=4)
+    report = run_dmp_demo(11, tmp_path, n_goals=4)
     assert report.reproduction_mm <= 0.01
     assert report.reproduction_deg <= 0.005
     assert len(report.goals) == 4

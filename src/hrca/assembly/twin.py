@@ -12,6 +12,7 @@ from numpy.typing import NDArray
 from hrca.assembly.skill import Skill
 from hrca.assembly.task import AssemblyTask, Detector, TaskOutcome, TaskSettings
 from hrca.geometry import quat_rotate
+from hrca.randomness import Stream, stream
 from hrca.sim.camera import SimRGBDCamera
 from hrca.sim.cell import SimCell
 from hrca.sim.ft_sensor import SimForceTorqueSensor
@@ -49,14 +50,14 @@ def assemble_in_twin(
     ranges: PlacementRanges | None = None,
 ) -> TwinRun:
     """Place the bar from `seed` (within `ranges`), run the task for `hole` (None: at random,
-    drawn from the seed) and score it against the scene's ground truth."""
+    drawn from the seed) and score it against the scene's ground truth. The sensor's noise,
+    the camera's noise and the hole choice each draw from their own stream of the seed."""
     scene = sample_scene(seed, ranges)
     cell = SimCell(scene)
-    rng = np.random.default_rng(seed)
     with (
         SimRobot(cell) as robot,
-        SimForceTorqueSensor(cell, rng) as sensor,
-        SimRGBDCamera(cell, rng) as camera,
+        SimForceTorqueSensor(cell, stream(seed, Stream.FT_NOISE)) as sensor,
+        SimRGBDCamera(cell, stream(seed, Stream.CAMERA_NOISE)) as camera,
         SimStepSignal(cell) as pedal,
         SimGripper(robot) as gripper,
     ):
@@ -72,7 +73,7 @@ def assemble_in_twin(
             settings=settings,
             on_step=lambda step: worker.on_step(step.value),
         )
-        outcome = task.run(hole, rng)
+        outcome = task.run(hole, stream(seed, Stream.HOLE_CHOICE))
         bolt_tip, released = cell.bolt_pose().position, not cell.bolt_held
     yaw = float(
         np.degrees(2.0 * np.arctan2(scene.T_base_bar.quaternion[3], scene.T_base_bar.quaternion[0]))

@@ -15,6 +15,7 @@ import numpy as np
 
 from hrca.geometry import Pose, quat_exp
 from hrca.jsonfile import write_json
+from hrca.randomness import Stream, stream
 from hrca.sim.camera import SimRGBDCamera
 from hrca.sim.cell import SimCell
 from hrca.sim.scene import sample_scene
@@ -34,7 +35,7 @@ def _turned_frames(seed: int, angle_deg: float):
     turn = Pose([0.0, 0.0, 0.0], quat_exp([0.5 * np.radians(angle_deg), 0.0, 0.0]))
     scene = replace(scene, T_base_bar=scene.T_base_bar @ turn)
     cell = SimCell(scene)
-    with SimRGBDCamera(cell, np.random.default_rng(seed)) as camera:
+    with SimRGBDCamera(cell, stream(seed, Stream.CAMERA_NOISE)) as camera:
         frame = camera.capture()
     return frame, scene.hole_poses()
 

@@ -15,6 +15,7 @@ import numpy as np
 from hrca.dmp import PoseDMP, PoseTrajectory
 from hrca.dmp.synthetic import Demonstration, synthetic_demonstration
 from hrca.geometry import Pose, quat_angle, quat_exp, quat_multiply
+from hrca.randomness import Stream, stream
 
 
 @dataclass(frozen=True)
@@ -55,12 +56,13 @@ def random_goals(demo: Demonstration, rng: np.random.Generator, n_goals: int) ->
     return goals
 
 
-def run_dmp_demo(rng: np.random.Generator, out_dir: Path, n_goals: int = 5) -> DemoReport:
-    """Fit, generalise to `n_goals` random goals, write the skill JSON and a PNG plot."""
-    demo = synthetic_demonstration(rng)
+def run_dmp_demo(seed: int, out_dir: Path, n_goals: int = 5) -> DemoReport:
+    """Fit, generalise to `n_goals` random goals, write the skill JSON and a PNG plot; the
+    demonstration and the goals come from their own streams of `seed`."""
+    demo = synthetic_demonstration(stream(seed, Stream.DEMONSTRATION))
     dmp = PoseDMP.fit(demo.times, demo.positions, demo.quaternions, n_basis=50)
     reproduction = dmp.rollout()
-    goals = random_goals(demo, rng, n_goals)
+    goals = random_goals(demo, stream(seed, Stream.GOALS), n_goals)
     batch = dmp.rollout_batch(None, goals, until=1.25 * dmp.tau)
     end = int(np.searchsorted(batch.times, dmp.tau))
     results = []

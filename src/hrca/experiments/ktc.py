@@ -8,7 +8,7 @@ simulated person), not from a person on a real robot.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -18,38 +18,22 @@ from scipy.signal import butter, filtfilt
 from hrca.control.admittance import AdmittanceController, KTCGains, SafetyLimits, Stop
 from hrca.control.gravity import estimate_tool_load
 from hrca.control.motion import move_to
+from hrca.control.native_teach import NATIVE_TEACH, NativeTeachModel
 from hrca.control.teaching import run_teaching
-from hrca.errors import HrcaError
+from hrca.errors import InvalidInputError
 from hrca.geometry import Pose, quat_exp, quat_multiply
 from hrca.hardware.interfaces import RobotState, Wrench
-from hrca.recording import DemonstrationWriter
+from hrca.randomness import Stream, stream
 from hrca.sim.backdrive import BackdriveMode
 from hrca.sim.cell import SimCell
 from hrca.sim.ft_sensor import SimForceTorqueSensor
 from hrca.sim.operator import OperatorParams, SimulatedOperator
 from hrca.sim.robot import SimRobot
+from hrca.teaching_session import open_demonstration
 
 CONTROLLERS = ("ktc", "native")
-#: The simulated worker with the KTC: one hand on the tool, turning pushes within the F/T
-#: sensor's ±4 N·m range.
-PERSON = OperatorParams(max_torque=2.5, align_position=0.0005, align_dwell=0.3)
-#: The same worker in the native teach mode, against the drive train: both hands on the
-#: gripper body (0.2 m up the tool, where a push does not twist the wrist), the arm
-#: stiffened, pushing as hard as it takes (up to 150 N), content to try the insertion within
-#: 1 mm of the axis (the bolt's chamfer takes up 1.5 mm).
-NATIVE_PERSON = replace(
-    PERSON,
-    grip_height=0.2,
-    stiffness=3000.0,
-    damping=300.0,
-    rotational_stiffness=30.0,
-    effort_gain=10000.0,
-    rotational_effort_gain=30.0,
-    max_force=150.0,
-    max_torque=8.0,
-    align_position=0.001,
-    align_angle=np.radians(2.5),
-)
+#: The one simulated person of both arms of the experiment (`OperatorParams`' defaults).
+PERSON = OperatorParams()
 #: Tilts of the tool (rotation vectors [rad], base frame) for the tool-load calibration.
 CALIBRATION_TILTS = ((0.0, 0.0, 0.0), (0.6, 0.0, 0.0), (0.0, 0.6, 0.0), (-0.5, 0.0, 0.4))
 
@@ -119,41 +103,48 @@ def teach(
     person_seed: int,
     out: Path | None = None,
     max_duration: float = 60.0,
+    person: OperatorParams = PERSON,
+    drive_train: NativeTeachModel = NATIVE_TEACH,
 ) -> DemonstrationRun:
     """One demonstration of the insertion into the scene's target hole by the simulated
-    person, with the KTC or in the native teach mode; recorded to `out` (HDF5) if given."""
+    person, with the KTC or in the native teach mode (against `drive_train`); recorded to
+    `out` (HDF5) if given.
+
+    The person (`person`, drawn from the person seed's own stream) and the F/T sensor's noise
+    (the person seed's sensor stream) are the same whichever controller runs: two calls that
+    differ only in `controller` differ only in the controller.
+    """
     if controller not in CONTROLLERS:
-        raise HrcaError(f"controller must be one of {CONTROLLERS}, got {controller!r}")
+        raise InvalidInputError(f"controller must be one of {CONTROLLERS}, got {controller!r}")
     cell = SimCell.from_seed(scene_seed)
-    rng = np.random.default_rng(person_seed)
     hole = cell.scene.hole_poses()[cell.scene.target_hole]
     times, positions, forces = [], [], []
-    with SimRobot(cell) as robot, SimForceTorqueSensor(cell, rng) as sensor:
+    with (
+        SimRobot(cell) as robot,
+        SimForceTorqueSensor(cell, stream(person_seed, Stream.FT_NOISE)) as sensor,
+    ):
         cell.advance(0.1)
-        gains, limits = KTCGains(), SafetyLimits()
-        ktc = AdmittanceController(gains, limits, robot.period, sensor.T_tool_sensor)
+        ktc = AdmittanceController(KTCGains(), SafetyLimits(), robot.period, sensor.T_tool_sensor)
         if controller == "ktc":
             ktc.set_load(calibrate_tool_load(robot, sensor))
             ktc.tare(sensor.read().as_array(), robot.state().tool)
-        params = PERSON if controller == "ktc" else NATIVE_PERSON
-        person = SimulatedOperator(cell, robot.state().tool, hole, rng, params)
+        hand = SimulatedOperator(
+            cell, robot.state().tool, hole, stream(person_seed, Stream.PERSON), person
+        )
         writer = None
         if out is not None:
-            writer = DemonstrationWriter(
+            writer = open_demonstration(
                 out,
-                robot="MELFA RV-5AS-D (MuJoCo twin)",
-                controller=controller,
-                gains={"stiffness": gains.stiffness, "accommodation": gains.accommodation},
-                T_tool_sensor=sensor.T_tool_sensor,
-                sensor_frame="ft",
-                T_base_hole=hole,
-                overwrite=True,
+                "MELFA RV-5AS-D (MuJoCo twin)",
+                sensor,
+                ktc if controller == "ktc" else drive_train,
+                hole,
             )
 
         def record(state: RobotState, wrench: Wrench, commanded: Pose, compensated) -> None:
             times.append(state.time)
             positions.append(state.tool.position.copy())
-            forces.append(person.hand_force())
+            forces.append(hand.hand_force())
             if writer is not None:
                 writer.append(
                     state.time, state.tool, state.joints, wrench.as_array(), compensated, commanded
@@ -163,22 +154,21 @@ def teach(
             if controller == "ktc":
 
                 def on_cycle(state, wrench, step) -> bool:
-                    person.update()
+                    hand.update()
                     record(state, wrench, step.command, step.wrench)
-                    return person.done
+                    return hand.done
 
-                outcome = run_teaching(robot, sensor, ktc, on_cycle, max_duration)
-                stop = outcome.stop
+                stop = run_teaching(robot, sensor, ktc, on_cycle, max_duration).stop
             else:
                 stop = Stop.NONE
-                with BackdriveMode(cell):
+                with BackdriveMode(cell, drive_train):
                     start = cell.time
-                    while not person.done and cell.time - start < max_duration:
-                        person.update()
+                    while not hand.done and cell.time - start < max_duration:
+                        hand.update()
                         cell.advance(robot.period)
                         state = robot.state()
                         record(state, sensor.read(), state.tool, np.zeros(6))
-            person.release()
+            hand.release()
         finally:
             if writer is not None:
                 writer.event(cell.time, "stop")
@@ -189,7 +179,7 @@ def teach(
         np.array(times)[moving:],
         np.array(positions)[moving:],
         np.array(forces)[moving:],
-        person.done,
+        hand.done,
         stop.name or "NONE",
     )
 

@@ -27,6 +27,7 @@ from hrca.experiments.ktc import calibrate_tool_load
 from hrca.geometry import Pose
 from hrca.hardware.interfaces import RobotMode
 from hrca.jsonfile import write_json
+from hrca.randomness import Stream, stream
 from hrca.sim.cell import SimCell
 from hrca.sim.ft_sensor import SimForceTorqueSensor
 from hrca.sim.model import BOARD_NAME, BoardPlate
@@ -139,14 +140,17 @@ def write_word(
     centre = np.array(BOARD_CENTRE)
     board = BoardPlate(Pose(centre), BOARD_SIZE, (240, 160), solid=True)
     cell = SimCell(sample_scene(seed, randomize_appearance=False), board=board)
-    rng = np.random.default_rng(seed)
+    person = stream(seed, Stream.PERSON)
     path = word_path(word)
     path = path - 0.5 * (path.min(axis=0) + path.max(axis=0)) + centre[:2]
     down = np.array([0.0, 1.0, 0.0, 0.0])  # bolt pointing down
     board_geom = cell.model.geom(BOARD_NAME).id
-    tremor_phase = rng.uniform(0, 2 * np.pi, 2)
-    tremor_frequency = rng.uniform(8.0, 12.0)
-    with SimRobot(cell) as robot, SimForceTorqueSensor(cell, rng) as sensor:
+    tremor_phase = person.uniform(0, 2 * np.pi, 2)
+    tremor_frequency = person.uniform(8.0, 12.0)
+    with (
+        SimRobot(cell) as robot,
+        SimForceTorqueSensor(cell, stream(seed, Stream.FT_NOISE)) as sensor,
+    ):
         cell.advance(0.1)
         gains = KTCGains(
             stiffness=(2000.0, 2000.0, 1e9, 60.0, 60.0, 60.0),

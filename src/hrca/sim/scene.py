@@ -14,6 +14,7 @@ import numpy as np
 
 from hrca.errors import InvalidInputError
 from hrca.geometry import Pose, quat_exp
+from hrca.randomness import Stream, stream
 
 
 @dataclass(frozen=True)
@@ -102,11 +103,9 @@ def sample_scene(
     randomize_appearance: bool = True,
 ) -> Scene:
     """A random placement (and look) of the bar, reproducible from `seed` (an int ≥ 0)."""
-    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-        raise InvalidInputError(f"seed must be an integer ≥ 0, got {seed!r}")
     ranges = ranges or PlacementRanges()
     bar = bar or BarGeometry()
-    rng = np.random.default_rng(seed)
+    rng = stream(seed, Stream.SCENE)
     yaw = np.radians(rng.uniform(*ranges.yaw_deg))
     slide = rng.uniform(*ranges.slide)
     centre = np.array([rng.uniform(*ranges.x), rng.uniform(*ranges.y), ranges.bar_top])

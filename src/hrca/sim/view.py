@@ -51,6 +51,7 @@ from PIL import Image
 from hrca.errors import InvalidInputError
 from hrca.hardware.interfaces import RGBDFrame
 from hrca.jsonfile import write_json
+from hrca.randomness import Stream, stream
 from hrca.sim.camera import D435_NOISE, DEPTH_UNIT, DepthNoise, SemanticLabels, SimRGBDCamera
 from hrca.sim.cell import SimCell
 from hrca.sim.scene import Scene
@@ -84,12 +85,6 @@ class ViewExport:
         return float(np.count_nonzero(self.frame.depth) / self.frame.depth.size)
 
 
-def noise_rng(seed: int) -> np.random.Generator:
-    """The depth-noise generator of scene `seed`: a child stream of the seed, independent of
-    the draws that placed the scene."""
-    return np.random.default_rng(np.random.SeedSequence(seed).spawn(1)[0])
-
-
 def export_view(
     seed: int, out_dir: str | Path, noise: DepthNoise | None = D435_NOISE
 ) -> ViewExport:
@@ -120,7 +115,7 @@ def export_view(
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     cell = SimCell.from_seed(seed)
-    with SimRGBDCamera(cell, noise_rng(seed), noise) as camera:
+    with SimRGBDCamera(cell, stream(seed, Stream.CAMERA_NOISE), noise) as camera:
         frame = camera.capture()
     labels = camera.labels
     paths = [out_dir / name for name in (COLOR_FILE, DEPTH_FILE, SEGMENTATION_FILE)]
