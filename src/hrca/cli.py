@@ -433,20 +433,28 @@ app.add_typer(experiment_app, name="experiment")
 @experiment_app.command("ktc")
 def experiment_ktc(
     out: Annotated[Path, typer.Option(help="Folder for the results.")] = Path("out/ktc"),
-    demos: Annotated[int, typer.Option(min=1, max=50, help="Demonstrations per controller.")] = 5,
-    seed: Annotated[int, typer.Option(help="Scene seed.")] = 0,
+    demos: Annotated[int, typer.Option(min=1, max=50, help="People (one demo per arm).")] = 5,
+    seed: Annotated[int, typer.Option(min=0, help="Scene seed.")] = 0,
+    sensitivity: Annotated[
+        bool, typer.Option(help="Also vary the drive train's friction and the person's caps.")
+    ] = False,
 ) -> None:
-    """Tables I and II: teaching time, jerk and hand force, KTC against the native teach mode."""
+    """Tables I and II: teaching time, jerk and hand force, KTC against the native teach mode,
+    the same simulated people in both arms."""
     from hrca.experiments.ktc import teaching_experiment
 
-    with console.status("teaching") as status:
+    with _clean_errors(), console.status("teaching") as status:
         results = teaching_experiment(
-            demos, out, seed, lambda c, i: status.update(f"{c}: demonstration {i + 1} done")
+            demos,
+            out,
+            seed,
+            lambda c, i: status.update(f"{c}: demonstration {i + 1} done"),
+            sensitivity,
         )
-    table = Table(title=f"{demos} demonstrations per controller (simulated person)")
+    table = Table(title=f"{demos} simulated people, one demonstration with each controller")
     for column in ("measure", "KTC", "native"):
         table.add_column(column, justify="right")
-    for key in ("time_s", "jerk_norm", "max_jerk", "peak_force_n"):
+    for key in ("time_s", "jerk_norm", "jerk_norm_raw", "max_jerk", "peak_force_n"):
         ktc, native = results["ktc"][key], results["native"][key]
         table.add_row(
             key,

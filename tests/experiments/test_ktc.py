@@ -3,7 +3,17 @@
 import numpy as np
 import pytest
 
-from hrca.experiments.ktc import DemonstrationRun, jerk, measures, teach
+from hrca.control.native_teach import NATIVE_TEACH
+from hrca.experiments.ktc import (
+    PERSON,
+    DemonstrationRun,
+    ModelChoice,
+    compare,
+    jerk,
+    measures,
+    report,
+    teach,
+)
 from hrca.recording import read_demonstration
 
 
@@ -34,21 +44,79 @@ def test_the_demonstration_file_holds_the_run(ktc_run):
     assert np.allclose(np.linalg.norm(demo.quaternions, axis=1), 1.0)
 
 
-def test_jerk_measures_of_a_noisy_minimum_jerk_reach():
-    """Triple differences of raw 3.5 ms samples would turn 1 µm of noise into ~10⁴ m/s³; with
-    the low-pass, jerk norm and maximum jerk are those of the motion itself."""
+def noisy_reach_run(noise: float = 1e-6) -> DemonstrationRun:
+    """A 10 cm minimum-jerk reach in 3 s, sampled every 3.5 ms with `noise` [m] on it."""
     times = np.arange(0.0, 3.0, 0.0035)
     u = times / 3.0
-    path = 0.1 * u**3 * (10 - 15 * u + 6 * u**2)  # 10 cm minimum-jerk reach in 3 s
+    path = 0.1 * u**3 * (10 - 15 * u + 6 * u**2)
     positions = np.stack([path, 0 * path, -path], axis=1)
-    positions += np.random.default_rng(0).normal(0.0, 1e-6, positions.shape)
+    positions += np.random.default_rng(0).normal(0.0, noise, positions.shape)
+    return DemonstrationRun("ktc", times, positions, np.ones((times.size, 3)), True, "NONE")
+
+
+def test_jerk_measures_of_a_noisy_minimum_jerk_reach():
+    """Triple differences of raw 3.5 ms samples turn 1 µm of noise into tens of m/s³, a
+    hundred times the motion's own jerk; with the low-pass, jerk norm and maximum jerk are
+    those of the motion itself."""
+    run = noisy_reach_run()
+    times, positions = run.times, run.positions
+    u = times / 3.0
     exact = np.sqrt(2.0) * np.abs(0.1 * (60 - 360 * u + 360 * u**2) / 27.0)  # |jerk| [m/s³]
     inner = slice(100, -100)
     j = np.linalg.norm(jerk(times, positions), axis=1)
     assert np.abs(j[inner] - exact[inner]).max() < 0.05 * exact.max()
-    run = DemonstrationRun("ktc", times, positions, np.ones((times.size, 3)), True, "NONE")
     figures = measures(run)
     assert figures["jerk_norm"] == pytest.approx(np.sqrt(np.mean(exact**2)), rel=0.03)
     assert figures["max_jerk"] == pytest.approx(exact.max(), rel=0.03)
     assert figures["time_s"] == pytest.approx(times[-1])
     assert figures["peak_force_n"] == pytest.approx(np.sqrt(3.0))
+    assert figures["jerk_norm_6hz"] == figures["jerk_norm"]  # the same path
+    assert figures["jerk_norm_raw"] > 20 * exact.max()  # unfiltered: the noise
+    assert figures["jerk_norm_3hz"] < figures["jerk_norm_12hz"] < figures["jerk_norm_raw"]
+
+
+def test_both_arms_have_the_same_person_and_only_the_controller_differs():
+    """The native arm's person is the KTC arm's: the same draws from the person's stream,
+    although the KTC arm read the sensor for its tool calibration first."""
+    ktc = teach("ktc", scene_seed=0, person_seed=7, max_duration=0.5)
+    native = teach("native", scene_seed=0, person_seed=7, max_duration=0.5)
+    other = teach("ktc", scene_seed=0, person_seed=8, max_duration=0.5)
+    assert ktc.person == native.person  # same draws, same path: exact
+    assert other.person != ktc.person
+    assert 0.10 <= ktc.person[0] <= 0.15
+    assert 8.0 <= ktc.person[1] <= 12.0
+
+
+def test_a_model_choice_sets_the_caps_and_the_friction():
+    choice = ModelChoice(friction_scale=0.5, max_force=70.0, max_torque=8.0)
+    assert choice.person().max_force == 70.0
+    assert choice.person().max_torque == 8.0
+    assert choice.person().stiffness == PERSON.stiffness  # nothing else of the person
+    assert choice.drive_train().coulomb == pytest.approx(
+        [0.5 * c for c in NATIVE_TEACH.coulomb], rel=1e-12
+    )
+    assert choice.drive_train().armature == pytest.approx(NATIVE_TEACH.armature, rel=1e-12)
+
+
+def test_the_comparison_applies_the_choice_to_both_arms():
+    """One person, 70 N cap, half the friction, 15 s per demonstration: the hand never
+    pushes past its cap in either arm, and each arm's figures are reported."""
+    results = compare(1, choice=ModelChoice(friction_scale=0.5, max_force=70.0), max_duration=15.0)
+    for controller in ("ktc", "native"):
+        assert results[controller]["peak_force_n"]["mean"] <= 70.0 + 1e-9
+        assert len(results[controller]["time_s"]["values"]) == 1
+        assert {"jerk_norm_raw", "jerk_norm_3hz", "jerk_norm_6hz", "jerk_norm_12hz"} <= set(
+            results[controller]
+        )
+    assert results["ktc"]["success"] == 1
+
+
+def test_the_report_shows_every_cut_off_and_the_sensitivity_rows():
+    statistic = {"mean": 1.0, "std": 0.1, "values": [1.0]}
+    arm = {key: statistic for key in measures(noisy_reach_run())} | {"success": 1}
+    row = {"friction_scale": 0.5, "max_force": 70.0, "max_torque": 15.0, "ktc": arm, "native": arm}
+    text = report({"demos": 1, "ktc": arm, "native": arm, "sensitivity": [row]})
+    for cut_off in ("| none |", "| 3 Hz |", "| 6 Hz |", "| 12 Hz |"):
+        assert cut_off in text
+    assert "| 0.5 | 70 | 15 | ktc |" in text
+    assert "| 0.5 | 70 | 15 | native |" in text

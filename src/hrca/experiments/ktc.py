@@ -8,8 +8,10 @@ simulated person), not from a person on a real robot.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -23,6 +25,7 @@ from hrca.control.teaching import run_teaching
 from hrca.errors import InvalidInputError
 from hrca.geometry import Pose, quat_exp, quat_multiply
 from hrca.hardware.interfaces import RobotState, Wrench
+from hrca.jsonfile import write_json
 from hrca.randomness import Stream, stream
 from hrca.sim.backdrive import BackdriveMode
 from hrca.sim.cell import SimCell
@@ -41,7 +44,8 @@ CALIBRATION_TILTS = ((0.0, 0.0, 0.0), (0.6, 0.0, 0.0), (0.0, 0.6, 0.0), (-0.5, 0
 @dataclass(frozen=True)
 class DemonstrationRun:
     """One teaching run: times (N,) [s], tool positions (N, 3) [m], the hand's force on the
-    tool (N, 3) [N, base frame], whether the bolt ended in the hole, and the stop reason."""
+    tool (N, 3) [N, base frame], whether the bolt ended in the hole, the stop reason, and
+    the person's draws (reaction delay [s], tremor frequency [Hz])."""
 
     controller: str
     times: NDArray
@@ -49,6 +53,7 @@ class DemonstrationRun:
     hand_forces: NDArray
     inserted: bool
     stop: str
+    person: tuple[float, float] = (0.0, 0.0)
 
     @property
     def duration(self) -> float:
@@ -62,13 +67,18 @@ class DemonstrationRun:
 JERK_CUTOFF_HZ = 6.0
 
 
-def jerk(times: NDArray, positions: NDArray, cutoff_hz: float = JERK_CUTOFF_HZ) -> NDArray:
+#: The cut-offs [Hz] jerk is also reported at (None: unfiltered), so that a reader sees how
+#: much the comparison depends on the filter.
+JERK_CUTOFFS_HZ = (None, 3.0, 6.0, 12.0)
+
+
+def jerk(times: NDArray, positions: NDArray, cutoff_hz: float | None = JERK_CUTOFF_HZ) -> NDArray:
     """Jerk (N, 3) [m/s³] of a tool trajectory sampled at even times (N,) [s], positions
-    (N, 3) [m]: zero-phase 4th-order Butterworth low-pass at `cutoff_hz`, then finite
-    differences taken three times (central inside, one-sided at the ends)."""
+    (N, 3) [m]: zero-phase 4th-order Butterworth low-pass at `cutoff_hz` (None: none), then
+    finite differences taken three times (central inside, one-sided at the ends)."""
     period = float(np.median(np.diff(times)))
     derivative = positions
-    if 2.0 * cutoff_hz * period < 1.0 and len(times) > 30:
+    if cutoff_hz is not None and 2.0 * cutoff_hz * period < 1.0 and len(times) > 30:
         b, a = butter(4, cutoff_hz, fs=1.0 / period)
         derivative = filtfilt(b, a, positions, axis=0)
     for _ in range(3):
@@ -181,6 +191,7 @@ def teach(
         np.array(forces)[moving:],
         hand.done,
         stop.name or "NONE",
+        (hand.delay, hand.tremor_frequency),
     )
 
 
@@ -204,47 +215,129 @@ class Statistic:
         return cls(float(array.mean()), float(array.std(ddof=1) if array.size > 1 else 0.0), values)
 
 
+def jerk_key(cutoff_hz: float | None) -> str:
+    """The measure's name of the jerk norm at `cutoff_hz` (None: unfiltered)."""
+    return "jerk_norm_raw" if cutoff_hz is None else f"jerk_norm_{cutoff_hz:g}hz"
+
+
 def measures(run: DemonstrationRun) -> dict[str, float]:
-    """Demonstration time [s], jerk norm (RMS of |jerk| [m/s³]), maximum jerk [m/s³] and
-    peak hand force [N] of one run."""
+    """Demonstration time [s], jerk norm (RMS of |jerk| [m/s³], after the 6 Hz low-pass),
+    maximum jerk [m/s³], peak hand force [N], and the jerk norm at each of
+    `JERK_CUTOFFS_HZ`, of one run."""
     magnitude = np.linalg.norm(jerk(run.times, run.positions), axis=1)
-    return {
+    figures = {
         "time_s": run.duration,
         "jerk_norm": float(np.sqrt(np.mean(magnitude**2))),
         "max_jerk": float(magnitude.max()),
         "peak_force_n": float(np.linalg.norm(run.hand_forces, axis=1).max()),
     }
+    for cutoff in JERK_CUTOFFS_HZ:
+        at_cutoff = np.linalg.norm(jerk(run.times, run.positions, cutoff), axis=1)
+        figures[jerk_key(cutoff)] = float(np.sqrt(np.mean(at_cutoff**2)))
+    return figures
+
+
+@dataclass(frozen=True)
+class ModelChoice:
+    """The choices of the model the comparison depends on: the drive train's friction
+    (Coulomb and viscous, × `friction_scale`) and the person's force and torque caps [N],
+    [N·m]."""
+
+    friction_scale: float = 1.0
+    max_force: float = PERSON.max_force
+    max_torque: float = PERSON.max_torque
+
+    def person(self) -> OperatorParams:
+        """The one person with these caps."""
+        return replace(PERSON, max_force=self.max_force, max_torque=self.max_torque)
+
+    def drive_train(self) -> NativeTeachModel:
+        """The native teach mode's drive train with this friction."""
+        return replace(
+            NATIVE_TEACH,
+            coulomb=tuple(self.friction_scale * c for c in NATIVE_TEACH.coulomb),
+            viscous=tuple(self.friction_scale * v for v in NATIVE_TEACH.viscous),
+        )
+
+
+#: The sensitivity table: native friction × 0.5, 1, 1.5 with the person's force cap at 70 and
+#: 140 N, and the torque cap at 8 and 25 N·m.
+SENSITIVITY = (
+    *(ModelChoice(scale, cap) for cap in (70.0, 140.0) for scale in (0.5, 1.0, 1.5)),
+    ModelChoice(max_torque=8.0),
+    ModelChoice(max_torque=25.0),
+)
+
+
+def compare(
+    n_demos: int,
+    scene_seed: int = 0,
+    choice: ModelChoice = ModelChoice(),
+    out_dir: Path | None = None,
+    progress: Callable[[str, int], None] | None = None,
+    max_duration: float = 60.0,
+) -> dict[str, dict]:
+    """`n_demos` people (person seeds 100, 101, ...) each teach the scene's target hole once
+    with each controller; for every person both demonstrations share the person and the
+    sensor's draws. Returns per controller each measure's statistics (values in the order
+    of the people), the insertions and the safety stops;
+    demonstrations (each up to `max_duration` [s]) are written to DIR/<controller>_<i>.h5 if
+    `out_dir` is given."""
+    results: dict[str, dict] = {}
+    for controller in CONTROLLERS:
+        rows, inserted, stops = [], 0, []
+        for i in range(n_demos):
+            out = None if out_dir is None else out_dir / f"{controller}_{i}.h5"
+            run = teach(
+                controller,
+                scene_seed,
+                100 + i,
+                out,
+                max_duration,
+                choice.person(),
+                choice.drive_train(),
+            )
+            rows.append(measures(run))
+            inserted += run.inserted
+            stops.append(run.stop)
+            if progress is not None:
+                progress(controller, i)
+        results[controller] = {key: vars(Statistic.of([r[key] for r in rows])) for key in rows[0]}
+        results[controller]["success"] = inserted
+        results[controller]["stops"] = stops
+    return results
 
 
 def teaching_experiment(
-    n_demos: int, out_dir: Path, scene_seed: int = 0, progress=None
-) -> dict[str, dict]:
-    """Tables I and II: `n_demos` demonstrations with each controller from the same start
-    pose into the same hole, by simulated people of different seeds. Writes each
-    demonstration (DIR/<controller>_<i>.h5), DIR/results.json, DIR/report.md and
+    n_demos: int,
+    out_dir: Path,
+    scene_seed: int = 0,
+    progress: Callable[[str, int], None] | None = None,
+    sensitivity: bool = False,
+) -> dict[str, Any]:
+    """Tables I and II: `n_demos` people teach with each controller from the same start pose
+    into the same hole (`compare`), with the model's choices as they are and, with
+    `sensitivity`, for each of `SENSITIVITY`. Writes each demonstration of the main
+    comparison (DIR/<controller>_<i>.h5), DIR/results.json, DIR/report.md and
     DIR/ktc_forces.png; returns the results."""
-    from hrca.jsonfile import write_json
-
     out_dir.mkdir(parents=True, exist_ok=True)
-    results: dict[str, dict] = {}
-    first_ktc: DemonstrationRun | None = None
-    for controller in CONTROLLERS:
-        runs = []
-        for i in range(n_demos):
-            runs.append(teach(controller, scene_seed, 100 + i, out_dir / f"{controller}_{i}.h5"))
-            if progress is not None:
-                progress(controller, i)
-        if controller == "ktc":
-            first_ktc = runs[0]
-        table = [measures(run) for run in runs]
-        results[controller] = {
-            key: vars(Statistic.of([row[key] for row in table])) for key in table[0]
-        }
-        results[controller]["success"] = sum(run.inserted for run in runs)
-    write_json(out_dir / "results.json", {"format": "hrca.experiment.ktc", "version": 1, **results})
-    (out_dir / "report.md").write_text(report(results, n_demos), encoding="utf-8")
-    if first_ktc is not None:
-        plot_forces(first_ktc, out_dir / "ktc_forces.png")
+    results: dict[str, Any] = {
+        "format": "hrca.experiment.ktc",
+        "version": 2,
+        "demos": n_demos,
+        "scene_seed": scene_seed,
+        "person": asdict(PERSON),
+        **compare(n_demos, scene_seed, ModelChoice(), out_dir, progress),
+    }
+    if sensitivity:
+        results["sensitivity"] = [
+            {**vars(choice), **compare(n_demos, scene_seed, choice, None, progress)}
+            for choice in SENSITIVITY
+        ]
+    write_json(out_dir / "results.json", results)
+    (out_dir / "report.md").write_text(report(results), encoding="utf-8")
+    first = teach("ktc", scene_seed, 100)
+    plot_forces(first, out_dir / "ktc_forces.png")
     return results
 
 
@@ -255,33 +348,71 @@ PAPER = {
     "peak_force_n": ("≈ 12", "> 50"),
 }
 
+#: Columns of the sensitivity table: (measure, heading).
+_SENSITIVITY_COLUMNS = (
+    ("time_s", "time [s]"),
+    ("jerk_norm", "jerk 6 Hz"),
+    ("jerk_norm_raw", "jerk raw"),
+    ("peak_force_n", "peak force [N]"),
+)
 
-def report(results: dict[str, dict], n_demos: int) -> str:
+
+def _pm(statistic: dict[str, Any], digits: int = 2) -> str:
+    return f"{statistic['mean']:.{digits}f} ± {statistic['std']:.{digits}f}"
+
+
+def report(results: dict[str, Any]) -> str:
     """The Markdown report of the experiment, beside the paper's figures."""
+    n_demos = results["demos"]
     lines = [
         "# Teaching experiment: KTC against the native teach mode (Tables I and II)",
         "",
-        f"{n_demos} demonstrations with each controller, by simulated people (hrca.sim.operator),",
-        "in the MuJoCo twin; every figure comes from hrca's models of the arm, its drive-train",
-        "friction (hrca.control.native_teach), the F/T sensor and the person, not from a",
-        "person on a real robot. In the native mode the same people hold the gripper body",
-        "and push harder (experiments.ktc.NATIVE_PERSON). Jerk: finite differences of the",
-        f"tool trajectory taken three times, after a {JERK_CUTOFF_HZ:g} Hz zero-phase low-pass;",
-        "jerk norm = RMS of its magnitude [m/s³] (the paper's unit is not stated).",
+        f"{n_demos} simulated people (hrca.sim.operator, person seeds 100–{99 + n_demos}) each "
+        "teach once with each controller, in the MuJoCo twin. The person, its random draws and "
+        "the sensor's noise are the same in both arms: only the controller differs. Every "
+        "figure comes from hrca's models of the arm, its drive-train friction "
+        "(hrca.control.native_teach), the F/T sensor and the person, not from a person on a "
+        "real robot. Jerk: finite differences of the tool trajectory taken three times, "
+        f"after a {JERK_CUTOFF_HZ:g} Hz zero-phase low-pass unless said otherwise; jerk norm = "
+        "RMS of its magnitude [m/s³] (the paper's unit and filter are not stated).",
         "",
         "| measure | KTC (hrca) | native (hrca) | KTC (paper) | native (paper) |",
         "|---|---:|---:|---:|---:|",
     ]
     for key, (ktc_paper, native_paper) in PAPER.items():
-        ktc, native = results["ktc"][key], results["native"][key]
         lines.append(
-            f"| {key} | {ktc['mean']:.2f} ± {ktc['std']:.2f} | "
-            f"{native['mean']:.2f} ± {native['std']:.2f} | {ktc_paper} | {native_paper} |"
+            f"| {key} | {_pm(results['ktc'][key])} | {_pm(results['native'][key])} | "
+            f"{ktc_paper} | {native_paper} |"
         )
     lines.append(
         f"| inserted | {results['ktc']['success']}/{n_demos} | "
         f"{results['native']['success']}/{n_demos} | | |"
     )
+    lines += ["", "Jerk norm [m/s³] by low-pass cut-off:", ""]
+    lines += ["| cut-off | KTC | native |", "|---|---:|---:|"]
+    for cutoff in JERK_CUTOFFS_HZ:
+        key = jerk_key(cutoff)
+        name = "none" if cutoff is None else f"{cutoff:g} Hz"
+        lines.append(f"| {name} | {_pm(results['ktc'][key])} | {_pm(results['native'][key])} |")
+    if "sensitivity" in results:
+        lines += [
+            "",
+            "Sensitivity (the same people; friction scales the native drive train's Coulomb "
+            "and viscous friction; caps are the person's):",
+            "",
+            "| friction × | force cap [N] | torque cap [N·m] | arm | "
+            + " | ".join(heading for _, heading in _SENSITIVITY_COLUMNS)
+            + " | inserted |",
+            "|---:|---:|---:|---|" + "---:|" * (len(_SENSITIVITY_COLUMNS) + 1),
+        ]
+        for row in results["sensitivity"]:
+            for controller in CONTROLLERS:
+                cells = " | ".join(_pm(row[controller][key], 1) for key, _ in _SENSITIVITY_COLUMNS)
+                lines.append(
+                    f"| {row['friction_scale']:g} | {row['max_force']:g} | "
+                    f"{row['max_torque']:g} | {controller} | {cells} | "
+                    f"{row[controller]['success']}/{n_demos} |"
+                )
     return "\n".join(lines) + "\n"
 
 

@@ -14,11 +14,15 @@ arm's intrinsic mechanical impedance, which acts on the tool at once. On top, wh
 person decides reacts to the tool pose they saw `delay` earlier (reaction delay): the
 intention only advances while that tool stays within `lag_distance` (and `lag_angle`) of it,
 slowing from half of it; the *effort*, a voluntary push, grows with the seen lag (integral
-action), so a robot that resists is pushed harder, up to `max_force`, instead of the intention
-running away; the insertion only starts once the seen bolt is on the hole axis within
-`align_position` and `align_angle`. Physiological tremor (`tremor_amplitude` at
-`tremor_frequency`, drawn with random phases and direction from the rng) adds to the force,
-and the total force saturates at `max_force` (torque at `max_torque`).
+action), and steadily (`push_rate`) while the seen tool is held back or does not move although
+it is off the intention (stuck), so a robot that resists is pushed harder, up to `max_force`,
+instead of the intention running away; the insertion only starts once the seen bolt is on the
+hole axis within `align_position` and `align_angle`. The arm stiffens as it pushes
+(co-contraction: the impedance grows with the effort, as human arm stiffness grows with the
+force it exerts), which steadies a tool that sticks and slips. Physiological tremor
+(`tremor_amplitude` at `tremor_frequency`, drawn with random phases and direction from the
+rng) adds to the force, and the total force saturates at `max_force` (torque at
+`max_torque`).
 
 All poses and wrenches are in the robot base frame, SI units, quaternions (w, x, y, z).
 """
@@ -65,8 +69,16 @@ class OperatorParams:
     effort_gain, rotational_effort_gain : [N/(m·s)], [N·m/(rad·s)]
         Growth rate of the voluntary push per unit of seen lag.
     push_rate, rotational_push_rate : [N/s], [N·m/s]
-        Growth rate of the push while the seen lag is at `lag_distance` (`lag_angle`);
-        from half of it up.
+        Growth rate of the push while the seen lag is at `lag_distance` (`lag_angle`),
+        from half of it up; and while the seen tool is stuck: off the intention by more
+        than `align_position` (`align_angle`) and moving slower than `stuck_speed`
+        (`stuck_turn_speed`), at the full rate when still.
+    stuck_speed, stuck_turn_speed : [m/s], [rad/s]
+        Seen tool speeds below which the person feels the tool does not follow.
+    cocontraction_force : [N]
+        Effort at which the hand's impedance has doubled: stiffness and rotational
+        stiffness × (1 + |effort| / cocontraction_force), damping × its square root (the
+        rotational effort counts as its force at a 0.1 m lever).
     relax_time : [s]
         Time constant with which that push fades where it does not point at the intention
         (across the seen error, or back once the tool has passed it).
@@ -106,17 +118,20 @@ class OperatorParams:
     rotational_effort_gain: float = 3.0
     push_rate: float = 30.0
     rotational_push_rate: float = 6.0
+    stuck_speed: float = 0.002
+    stuck_turn_speed: float = 0.02
+    cocontraction_force: float = 25.0
     relax_time: float = 0.1
-    max_force: float = 70.0
-    max_torque: float = 8.0
+    max_force: float = 140.0
+    max_torque: float = 15.0
     lag_distance: float = 0.01
     lag_angle: float = np.radians(10.0)
     align_position: float = 0.001
-    align_angle: float = np.radians(1.0)
+    align_angle: float = np.radians(2.0)
     align_dwell: float = 0.1
     realign_position: float = 0.0012
     done_tolerance: float = 0.003
-    grip_height: float = 0.0
+    grip_height: float = 0.12
     delay: tuple[float, float] = (0.10, 0.15)
     tremor_amplitude: tuple[float, float] = (0.3, 1.0)
     tremor_frequency: tuple[float, float] = (8.0, 12.0)
@@ -247,6 +262,8 @@ class SimulatedOperator:
         self._seen: list[Pose] = []
         self._effort = np.zeros(6)
         self._wrench = np.zeros(6)
+        self._seen_speed = np.zeros(2)  # seen tool speed [m/s] and turn rate [rad/s]
+        self._last_seen: Pose | None = None
         self.intention, _, _ = self._segments["reach"].at(0.0)
         self._released = False
 
@@ -281,6 +298,7 @@ class SimulatedOperator:
         self._last_time = now
         tool = cell.tool_pose()
         seen = self._see(now, tool)
+        self._track_speed(seen, dt)
 
         # Where the person aims: advance the intention while the seen tool keeps up.
         seen_error = np.concatenate(
@@ -296,6 +314,12 @@ class SimulatedOperator:
             ]
         )
         held_back = np.clip(2.0 * lags - 1.0, 0.0, 1.0)  # 0 below half the lag, 1 at it
+        off = np.array(
+            [lags[0] * p.lag_distance > p.align_position, lags[1] * p.lag_angle > p.align_angle]
+        )
+        stuck = off * np.clip(
+            1.0 - self._seen_speed / (p.stuck_speed, p.stuck_turn_speed), 0.0, 1.0
+        )
         gate = 1.0 - float(held_back.max())
         lateral, height, _ = self._axis_errors(seen)
         if self.phase in ("descend", "insert") and lateral > p.realign_position and height > 0:
@@ -322,7 +346,7 @@ class SimulatedOperator:
             norm = float(np.linalg.norm(error))
             growth = gains[k] * error
             if norm > 0.0:
-                growth = growth + rates[k] * held_back[k] * error / norm
+                growth = growth + rates[k] * max(held_back[k], stuck[k]) * error / norm
             effort = self._effort[part] + growth * dt
             if norm > 0.0:  # only the part along the seen error, and only towards it, lasts
                 direction = error / norm
@@ -332,16 +356,18 @@ class SimulatedOperator:
         self._effort[:3] = _clamp_norm(self._effort[:3], p.max_force)
         self._effort[3:] = _clamp_norm(self._effort[3:], p.max_torque)
 
-        # The hand's impedance on the tool it holds, now.
+        # The hand's impedance on the tool it holds, now, stiffened by the effort.
+        push = max(np.linalg.norm(self._effort[:3]), np.linalg.norm(self._effort[3:]) / 0.1)
+        stiffening = 1.0 + push / p.cocontraction_force
         tool_velocity, tool_angular = cell.tool_velocity()
         force = (
-            p.stiffness * (self.intention.position - tool.position)
-            + p.damping * (velocity - tool_velocity)
+            stiffening * p.stiffness * (self.intention.position - tool.position)
+            + np.sqrt(stiffening) * p.damping * (velocity - tool_velocity)
             + self._effort[:3]
         )
         torque = (
-            p.rotational_stiffness * _tilt(self.intention.quaternion, tool.quaternion)
-            + p.rotational_damping * (angular - tool_angular)
+            stiffening * p.rotational_stiffness * _tilt(self.intention.quaternion, tool.quaternion)
+            + np.sqrt(stiffening) * p.rotational_damping * (angular - tool_angular)
             + self._effort[3:]
         )
         force = _clamp_norm(_clamp_norm(force, p.max_force) + self.tremor(now), p.max_force)
@@ -359,6 +385,14 @@ class SimulatedOperator:
             del self._times[:i], self._seen[:i]
             i = 0
         return self._seen[max(i, 0)]
+
+    def _track_speed(self, seen: Pose, dt: float) -> None:
+        """Low-pass (0.1 s) the speed and turn rate of the tool the person sees."""
+        if self._last_seen is not None and dt > 0.0:
+            distance, angle = self._last_seen.distance(seen)
+            blend = dt / (0.1 + dt)
+            self._seen_speed += blend * (np.array([distance, angle]) / dt - self._seen_speed)
+        self._last_seen = seen
 
     def _axis_errors(self, tool: Pose) -> tuple[float, float, float]:
         """The tip's distance off the hole axis [m], its height above the opening [m], and
