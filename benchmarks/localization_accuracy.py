@@ -24,6 +24,7 @@ from scipy import ndimage
 
 import hrca.sim  # noqa: F401  (picks the headless GL backend before mujoco)
 from hrca.geometry import Pose, quat_exp
+from hrca.randomness import Stream, stream
 from hrca.sim.camera import D435_NOISE, SimRGBDCamera
 from hrca.sim.cell import SimCell
 from hrca.sim.model import BoardPlate, cell_xml, paint_board
@@ -111,7 +112,7 @@ def main() -> None:
     scenes = []
     for seed in range(args.scenes):
         cell = SimCell.from_seed(seed)
-        with SimRGBDCamera(cell, np.random.default_rng(seed), None) as camera:
+        with SimRGBDCamera(cell, stream(seed, Stream.CAMERA_NOISE), None) as camera:
             frame = camera.capture()
             scenes.append((cell, frame, opening_masks(cell, frame, camera.labels)))
     rng = np.random.default_rng(0)

@@ -229,6 +229,7 @@ def bad(demo, **changes):
         ({"times": np.linspace(0, 1, 30)}, "30 samples, fewer than the 50 basis functions"),
         ({"times": np.r_[0.0, 2.0, np.linspace(1, 4, 1998)]}, "strictly increasing"),
         ({"times": np.zeros(2000)}, "strictly increasing"),
+        ({"times": np.linspace(0, 4e-12, 2000)}, "median sample step is 2e-15 s, below 1e-06 s"),
         ({"positions": np.full((2000, 3), np.nan)}, "positions holds NaN or Inf"),
         ({"quaternions": np.r_[np.full((1, 4), np.inf), np.ones((1999, 4))]}, "NaN or Inf"),
         ({"quaternions": np.zeros((2000, 4))}, "zero norm"),

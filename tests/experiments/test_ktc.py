@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from hrca.control.admittance import KTCGains
 from hrca.control.native_teach import NATIVE_TEACH
 from hrca.experiments.ktc import (
     PERSON,
@@ -38,6 +39,10 @@ def test_the_demonstration_file_holds_the_run(ktc_run):
     demo = read_demonstration(path)
     assert demo.complete
     assert demo.metadata["controller"] == "ktc"
+    # Described as every writer describes it: the KTC's own control frame (base by default).
+    assert demo.metadata["control_frame"] == KTCGains().frame.name.lower() == "base"
+    assert demo.metadata["sensor_frame"] == "sensor"
+    np.testing.assert_array_equal(demo.gains["stiffness"], KTCGains().stiffness)  # stored
     assert len(demo) >= run.times.size
     assert demo.hole is not None
     assert np.all(np.diff(demo.times) > 0)
@@ -85,6 +90,14 @@ def test_both_arms_have_the_same_person_and_only_the_controller_differs():
     assert other.person != ktc.person
     assert 0.10 <= ktc.person[0] <= 0.15
     assert 8.0 <= ktc.person[1] <= 12.0
+
+
+def test_a_native_demonstration_file_names_its_drive_train(tmp_path):
+    teach("native", scene_seed=0, person_seed=3, out=tmp_path / "native.h5", max_duration=0.3)
+    demo = read_demonstration(tmp_path / "native.h5")
+    assert demo.metadata["controller"] == "native"
+    assert demo.metadata["sensor_frame"] == "sensor"
+    np.testing.assert_array_equal(demo.gains["coulomb"], NATIVE_TEACH.coulomb)  # stored
 
 
 def test_a_model_choice_sets_the_caps_and_the_friction():

@@ -12,6 +12,9 @@ from hrca.validation import increasing_times, positive_float
 
 #: Most samples a rollout may ask for.
 MAX_SAMPLES = 10_000_000
+#: Shortest median sample step [s] of a demonstration: 1 µs (1 MHz). Faster is no recording
+#: of a movement but times in the wrong unit, and the integrator's gains (∝ 1/τ²) overflow.
+MIN_STEP = 1e-6
 
 
 class DemoTiming(NamedTuple):
@@ -31,8 +34,9 @@ def demo_timing(times: ArrayLike, n_basis: int) -> DemoTiming:
     Raises
     ------
     InvalidInputError
-        If the times are not finite and strictly increasing, or there are fewer samples than
-        basis functions (the forcing term would be under-determined).
+        If the times are not finite and strictly increasing, their median step is below
+        `MIN_STEP`, or there are fewer samples than basis functions (the forcing term would be
+        under-determined).
     """
     times = increasing_times("times", times, min_samples=3)
     if times.size < n_basis:
@@ -41,7 +45,13 @@ def demo_timing(times: ArrayLike, n_basis: int) -> DemoTiming:
             "functions; record more samples or use fewer basis functions"
         )
     times = times - times[0]
-    return DemoTiming(times, float(times[-1]), float(np.median(np.diff(times))))
+    step = float(np.median(np.diff(times)))
+    if step < MIN_STEP:
+        raise InvalidInputError(
+            f"times: the median sample step is {step:.3g} s, below {MIN_STEP:g} s; times must "
+            "be in seconds"
+        )
+    return DemoTiming(times, float(times[-1]), step)
 
 
 def rollout_times(duration: float, dt: float, until: float | None) -> NDArray:
