@@ -1,6 +1,8 @@
 """The demonstration file: round trip, crash safety, clear errors, readable with plain h5py."""
 
+import os
 import shutil
+import stat
 import subprocess
 import sys
 import textwrap
@@ -175,7 +177,8 @@ def test_crash_loses_nothing_already_flushed(tmp_path):
         [sys.executable, "-c", CRASH_SCRIPT, str(path)], capture_output=True, text=True, check=False
     )
     assert result.returncode == 1, result.stderr
-    demo = read_demonstration(path)
+    assert not path.exists()  # only a closed recording reaches the target
+    demo = read_demonstration(tmp_path / "crashed.h5.partial")
     assert demo.complete is False
     assert len(demo) == 1000
     np.testing.assert_array_equal(demo.joints[:, 0], np.arange(1000.0))
@@ -190,7 +193,8 @@ def test_copy_taken_before_close_reads_up_to_last_flush(tmp_path, rng):
     data = samples(rng, 130)
     with writer(path, flush_every=50) as rec:
         record(rec, data)
-        shutil.copy(path, tmp_path / "copy.h5")
+        assert rec.partial_path == tmp_path / "live.h5.partial"
+        shutil.copy(rec.partial_path, tmp_path / "copy.h5")
     demo = read_demonstration(tmp_path / "copy.h5")
     assert demo.complete is False
     assert len(demo) == 100
@@ -299,3 +303,165 @@ def test_bad_configuration_and_existing_file_are_refused(tmp_path):
     with writer(tmp_path / "c.h5", overwrite=True, robot="other"):
         pass
     assert read_demonstration(tmp_path / "c.h5").metadata["robot"] == "other"
+
+
+KILLED_SCRIPT = textwrap.dedent(
+    """
+    import sys, time
+    import numpy as np
+    from hrca.geometry import Pose
+    from hrca.recording import DemonstrationWriter
+
+    rec = DemonstrationWriter(
+        sys.argv[1], robot="killed", controller="ktc", gains={"k": 1.0},
+        T_tool_sensor=Pose(), sensor_frame="ft", flush_every=50, overwrite=True,
+    )
+    pose = Pose(np.array([0.3, 0.0, 0.2]))
+    i = 0
+    while True:  # records until it is killed
+        rec.append(i * 0.0035, pose, np.full(6, float(i)), np.zeros(6), np.ones(6), pose)
+        i += 1
+        if i == 200:
+            print("recording", flush=True)
+        if i > 200:
+            time.sleep(0.0005)
+    """
+)
+
+
+def test_a_killed_recording_leaves_the_old_file_intact_and_the_new_one_beside_it(tmp_path, rng):
+    path = tmp_path / "good.h5"
+    data = samples(rng, 120)
+    with writer(path) as rec:
+        record(rec, data)
+    before = path.read_bytes()
+    process = subprocess.Popen(
+        [sys.executable, "-c", KILLED_SCRIPT, str(path)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert process.stdout.readline() == "recording\n", process.stderr.read()
+        process.kill()  # SIGKILL: no clean-up of any kind runs
+    finally:
+        process.wait(timeout=30)
+        process.stdout.close()
+        process.stderr.close()
+    assert path.read_bytes() == before
+    old = read_demonstration(path)
+    assert old.complete
+    assert len(old) == 120
+    np.testing.assert_array_equal(old.joints, data["joints"])
+    partial = read_demonstration(tmp_path / "good.h5.partial")
+    assert partial.complete is False
+    assert partial.metadata["robot"] == "killed"
+    assert len(partial) >= 200
+    np.testing.assert_array_equal(partial.joints[:, 0], np.arange(float(len(partial))))
+
+
+def test_a_recording_replaces_the_old_file_only_when_closed(tmp_path, rng):
+    path = tmp_path / "good.h5"
+    with writer(path) as rec:
+        record(rec, samples(rng, 10))
+    with writer(path, overwrite=True, robot="new") as rec:
+        record(rec, samples(rng, 20))
+        assert read_demonstration(path).metadata["robot"] == "MELFA RV-5AS-D (sim)"
+    assert read_demonstration(path).metadata["robot"] == "new"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["good.h5"]
+
+    def teach_and_fail():
+        with writer(path, overwrite=True) as rec:
+            record(rec, samples(rng, 30))
+            raise RuntimeError("teaching failed")
+
+    with pytest.raises(RuntimeError, match="teaching failed"):
+        teach_and_fail()
+    assert read_demonstration(path).metadata["robot"] == "new"  # the old file is intact
+    unfinished = read_demonstration(tmp_path / "good.h5.partial")
+    assert unfinished.complete is False
+    assert len(unfinished) == 30
+
+
+def test_a_partial_file_left_behind_is_replaced_only_with_overwrite(tmp_path, rng, caplog):
+    path = tmp_path / "demo.h5"
+    rec = writer(path)
+    record(rec, samples(rng, 5))
+    rec.abandon()
+    assert not path.exists()
+    with pytest.raises(InvalidInputError, match=r"demo\.h5\.partial exists, left by a recording"):
+        writer(path)
+    with caplog.at_level("WARNING", logger="hrca.recording"), writer(path, overwrite=True):
+        pass
+    assert "replacing" in caplog.text
+    assert "demo.h5.partial" in caplog.text
+    assert read_demonstration(path).complete
+    assert not (tmp_path / "demo.h5.partial").exists()
+
+
+def test_a_target_that_is_not_a_regular_file_is_refused(tmp_path):
+    folder = tmp_path / "folder.h5"
+    folder.mkdir()
+    with pytest.raises(InvalidInputError, match=r"folder\.h5 is a directory, not a file"):
+        writer(folder, overwrite=True)
+    fifo = tmp_path / "fifo.h5"
+    os.mkfifo(fifo)
+    with pytest.raises(InvalidInputError, match=r"fifo\.h5 is a FIFO \(named pipe\), not a file"):
+        writer(fifo, overwrite=True)
+    assert folder.is_dir()
+    assert stat.S_ISFIFO(fifo.stat().st_mode)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["fifo.h5", "folder.h5"]
+
+
+def test_a_symbolic_link_is_followed(tmp_path, rng):
+    (tmp_path / "real").mkdir()
+    link = tmp_path / "link.h5"
+    link.symlink_to(tmp_path / "real" / "demo.h5")
+    with writer(link) as rec:
+        record(rec, samples(rng, 4))
+    assert link.is_symlink()
+    assert len(read_demonstration(tmp_path / "real" / "demo.h5")) == 4
+
+
+@pytest.mark.parametrize(
+    ("dataset", "value", "message"),
+    [
+        (
+            "samples/T_base_tool_quaternion",
+            [2.0, 0.0, 0.0, 0.0],
+            r"/samples/T_base_tool_quaternion\[1\] must be a unit quaternion .* norm 2$",
+        ),
+        (
+            "samples/T_base_command_quaternion",
+            [0.0, 0.0, 0.0, 0.0],
+            r"/samples/T_base_command_quaternion\[1\] must be a unit quaternion .* norm 0$",
+        ),
+        ("T_tool_sensor/quaternion", [0.0, 3.0, 0.0, 0.0], r"/T_tool_sensor/quaternion must be"),
+        ("T_base_hole/quaternion", [1.1, 0.0, 0.0, 0.0], r"/T_base_hole/quaternion must be"),
+    ],
+)
+def test_non_unit_quaternions_in_a_file_are_refused(tmp_path, rng, dataset, value, message):
+    path = tmp_path / "demo.h5"
+    with writer(path, T_base_hole=HOLE) as rec:
+        record(rec, samples(rng, 3))
+    with h5py.File(path, "r+") as f:
+        if dataset.startswith("samples/"):
+            f[dataset][1] = value
+        elif dataset.startswith("T_base_hole"):
+            f[dataset][0] = value
+        else:
+            f[dataset][()] = value
+    with pytest.raises(FileFormatError, match=message):
+        read_demonstration(path)
+
+
+def test_quaternions_off_by_float_drift_are_normalised_with_a_warning(tmp_path, rng, caplog):
+    path = tmp_path / "demo.h5"
+    with writer(path) as rec:
+        record(rec, samples(rng, 3))
+    with h5py.File(path, "r+") as f:
+        f["samples/T_base_tool_quaternion"][2] = [1.0 + 2e-4, 0.0, 0.0, 0.0]
+    with caplog.at_level("WARNING", logger="hrca.validation"):
+        demo = read_demonstration(path)
+    np.testing.assert_allclose(demo.quaternions[2], [1.0, 0.0, 0.0, 0.0], rtol=0, atol=1e-15)
+    assert "T_base_tool_quaternion: normalised 1 quaternion(s)" in caplog.text

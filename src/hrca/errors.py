@@ -20,3 +20,8 @@ class DeviceError(HrcaError):
 class UnreachablePoseError(HrcaError):
     """A commanded tool pose is outside the workspace, beyond a joint limit or too far from
     where the robot is for one control cycle; the robot holds instead of moving."""
+
+
+class FileWriteError(HrcaError, OSError):
+    """A file could not be written (no space, no permission, ...); the message names the file
+    asked for, never a temporary one beside it."""

@@ -8,19 +8,24 @@ hole's pose. `read_demonstration` reads such a file back into a `Demonstration`.
 The layout (format ``"hrca.demonstration"``, version 1) is documented in
 ``docs/file-formats.md``; any HDF5 reader (h5py, MATLAB, HDFView) can read it without hrca.
 
-Crash safety: samples are buffered in memory and written in blocks (every `flush_every`
-samples, 50 by default, i.e. 175 ms at 3.5 ms per cycle); each block is followed by an HDF5
-flush. The file is written in HDF5's single-writer/multiple-reader (SWMR) mode, in which
-the library orders its metadata writes so that the file on disk is readable at every moment.
-The root attribute ``n_samples`` (and ``n_events``) says how many rows are valid; it is
-updated after each block has been written. A process that dies mid-recording therefore
-leaves a file that reads back with every sample up to the last flush, and with
-``complete`` False. Units are SI, quaternions (w, x, y, z).
+Crash safety: the recording goes to a file beside the target, ``NAME.partial`` (for
+``demo.h5``: ``demo.h5.partial``), which replaces the target only when the writer closes it;
+until then an existing file at the target stays as it was. Samples are buffered in memory
+and written in blocks (every `flush_every` samples, 50 by default, i.e. 175 ms at 3.5 ms per
+cycle); each block is followed by an HDF5 flush. The file is written in HDF5's
+single-writer/multiple-reader (SWMR) mode, in which the library orders its metadata writes
+so that the file on disk is readable at every moment. The root attribute ``n_samples`` (and
+``n_events``) says how many rows are valid; it is updated after each block has been
+written. A process that dies mid-recording therefore leaves the partial file, which reads
+back with every sample up to the last flush, and with ``complete`` False. Units are SI,
+quaternions (w, x, y, z); the reader refuses quaternions whose norm is off 1 by more than
+`hrca.validation.QUATERNION_NORM_TOLERANCE`.
 """
 
 from __future__ import annotations
 
 import datetime
+import logging
 import math
 import os
 from collections.abc import Mapping
@@ -35,7 +40,10 @@ from numpy.typing import ArrayLike, NDArray
 
 from hrca.errors import FileFormatError, HrcaError, InvalidInputError
 from hrca.geometry import Pose
-from hrca.validation import finite_array
+from hrca.jsonfile import make_folder, replace_file, writable_target, write_error
+from hrca.validation import finite_array, unit_quaternions
+
+log = logging.getLogger(__name__)
 
 FORMAT: Final = "hrca.demonstration"
 VERSION: Final = 1
@@ -43,6 +51,8 @@ CONTROLLERS: Final = ("ktc", "native")
 CONTROL_FRAMES: Final = ("tool", "base")
 #: Largest event name, in bytes of UTF-8 (names are stored as fixed-length strings).
 MAX_EVENT_NAME_BYTES: Final = 32
+#: Appended to the target's name for the file a recording goes to until it is closed.
+PARTIAL_SUFFIX: Final = ".partial"
 
 # Per-sample datasets under /samples: name -> (width or None for (N,), units, frame, meaning).
 _SAMPLE_FIELDS: Final[dict[str, tuple[int | None, str, str, str]]] = {
@@ -183,10 +193,18 @@ def _choice(name: str, value: str, options: tuple[str, ...]) -> str:
 class DemonstrationWriter:
     """Records one demonstration into a new HDF5 file, crash-safely.
 
+    The recording goes to `partial_path` (the target's name + ``.partial``, in the target's
+    folder), which `close` renames onto `path`: an existing file at `path` stays intact until
+    then, and after a crash (or `abandon`) the recording is left, readable, under its partial
+    name.
+
     Parameters
     ----------
     path : path-like
-        The file to create; an existing file is refused unless `overwrite`.
+        The file to create; an existing file is refused unless `overwrite`, as is a partial
+        file left by a recording that never finished (with `overwrite` it is replaced, and a
+        warning logged). Anything there but a regular file is refused (a symbolic link is
+        followed).
     robot : str
         The robot's name, e.g. ``"MELFA RV-5AS-D (sim)"``.
     controller : {"ktc", "native"}
@@ -207,10 +225,19 @@ class DemonstrationWriter:
         Samples per block: the buffer is written and the file flushed every that many samples
         (and on `flush` and `close`). A crash loses at most the samples since the last block.
     overwrite : bool
-        Replace an existing file.
+        Replace an existing file (when the recording is closed).
 
-    Use it as a context manager, or call `close` yourself; `append` runs once per control
-    cycle and costs a few µs (a block write costs about a millisecond every `flush_every`).
+    Use it as a context manager (a block that raises leaves the recording unfinished: as
+    `abandon`), or call `close` yourself; `append` runs once per control cycle and costs a
+    few µs (a block write costs about a millisecond every `flush_every`).
+
+    Raises
+    ------
+    InvalidInputError
+        On a bad argument, an existing target or partial file without `overwrite`, or a
+        target that is not a regular file.
+    FileWriteError
+        If the partial file cannot be created.
     """
 
     def __init__(
@@ -240,6 +267,19 @@ class DemonstrationWriter:
         checked_gains = _check_gains(gains)
 
         self.path = Path(path)
+        target = writable_target(self.path)
+        #: Where the recording is until `close` renames it onto `path`.
+        self.partial_path = target.with_name(target.name + PARTIAL_SUFFIX)
+        writable_target(self.partial_path)
+        if target.exists() and not overwrite:
+            raise InvalidInputError(f"{self.path} exists; pass overwrite=True to replace it")
+        if self.partial_path.exists():
+            if not overwrite:
+                raise InvalidInputError(
+                    f"{self.partial_path} exists, left by a recording that did not finish "
+                    "(read it, move it away, or pass overwrite=True to replace it)"
+                )
+            log.warning("replacing %s, left by a recording that did not finish", self.partial_path)
         self._block = flush_every
         self._buffer = np.empty((flush_every, _ROW_WIDTH))
         # Views made once: each append fills one row with a single concatenate.
@@ -252,15 +292,11 @@ class DemonstrationWriter:
         self._n_events = 0
         self._closed = False
 
-        self.path.parent.mkdir(parents=True, exist_ok=True)
+        make_folder(self.path)
         try:
-            self._file = h5py.File(self.path, "w" if overwrite else "w-", libver=_LIBVER)
-        except (FileExistsError, OSError) as error:
-            if self.path.exists() and not overwrite:
-                raise InvalidInputError(
-                    f"{self.path} exists; pass overwrite=True to replace it"
-                ) from error
-            raise
+            self._file = h5py.File(self.partial_path, "w", libver=_LIBVER)
+        except OSError as error:
+            raise write_error(self.path, error) from error
         try:
             self._create_layout(
                 robot, controller, checked_gains, T_tool_sensor, sensor_frame, control_frame, notes
@@ -271,6 +307,7 @@ class DemonstrationWriter:
             self._file.flush()
         except BaseException:
             self._file.close()
+            self.partial_path.unlink(missing_ok=True)
             raise
 
     # -- layout ---------------------------------------------------------------------------
@@ -511,22 +548,38 @@ class DemonstrationWriter:
         return self._closed
 
     def close(self) -> None:
-        """Write what is buffered, mark the file complete and close it (idempotent)."""
+        """Write what is buffered, mark the file complete, close it and rename it onto
+        `path` (idempotent).
+
+        Raises
+        ------
+        InvalidInputError, FileWriteError
+            If `path` is no longer a regular file, or the rename fails: the recording is then
+            left, complete, at `partial_path`.
+        """
+        if self._finish(complete=True):
+            replace_file(self.partial_path, self.path)
+
+    def abandon(self) -> None:
+        """Write what is buffered and close the file as it is, unfinished (``complete`` 0),
+        at `partial_path`; `path` is left as it was (idempotent; a no-op after `close`)."""
+        self._finish(complete=False)
+
+    def _finish(self, complete: bool) -> bool:
+        """Write the buffer, mark the file complete where asked, close it; False if it was
+        closed already."""
         if self._closed:
-            return
+            return False
         try:
             self._write_block()
-            self._file.attrs.modify("closed", _now_iso().ljust(32))
-            self._file.attrs.modify("complete", np.int8(1))
-            self._file.flush()
+            if complete:
+                self._file.attrs.modify("closed", _now_iso().ljust(32))
+                self._file.attrs.modify("complete", np.int8(1))
+                self._file.flush()
         finally:
             self._closed = True
             self._file.close()
-        fd = os.open(self.path, os.O_RDONLY)
-        try:
-            os.fsync(fd)  # the finished file survives a power loss too
-        finally:
-            os.close(fd)
+        return True
 
     def __enter__(self) -> Self:
         return self
@@ -537,7 +590,10 @@ class DemonstrationWriter:
         error: BaseException | None,
         traceback: TracebackType | None,
     ) -> None:
-        self.close()
+        if error is None:
+            self.close()
+        else:
+            self.abandon()
 
 
 # -- reading ------------------------------------------------------------------------------
@@ -603,7 +659,9 @@ def read_demonstration(path: str | os.PathLike) -> Demonstration:
         If there is no such file.
     FileFormatError
         If the file is not HDF5 (or is damaged), is of another format or an unsupported
-        version, or lacks a dataset or attribute of the layout.
+        version, lacks a dataset or attribute of the layout, or holds a quaternion whose
+        norm is off 1 by more than `hrca.validation.QUATERNION_NORM_TOLERANCE` (nearer 1
+        they are normalised).
     """
     path = Path(path)
     if not path.exists():
@@ -645,6 +703,8 @@ def _read(f: h5py.File, where: str) -> Demonstration:
     # After a crash a block may have been half written: trust only what n_samples vouches for.
     n = min(n_samples, *lengths.values())
     arrays = {name: np.asarray(d[:n], dtype=np.float64) for name, d in datasets.items()}
+    for name in ("T_base_tool_quaternion", "T_base_command_quaternion"):
+        arrays[name] = _quaternions(f"/samples/{name}", arrays[name], where)
 
     events_group = _group(f, "events", where)
     event_times = _dataset(events_group, "time", (None,), where)
@@ -697,7 +757,16 @@ def _read(f: h5py.File, where: str) -> Demonstration:
     )
 
 
+def _quaternions(name: str, values: NDArray, where: str) -> NDArray:
+    """`values` (..., 4) normalised, or FileFormatError for a norm off 1 (`unit_quaternions`)."""
+    try:
+        return unit_quaternions(f"{where}: {name}", values)
+    except InvalidInputError as error:
+        raise FileFormatError(str(error)) from error
+
+
 def _pose(position: NDArray, quaternion: NDArray, name: str, where: str) -> Pose:
+    quaternion = _quaternions(f"/{name}/quaternion", quaternion, where)
     try:
         return Pose(position, quaternion)
     except InvalidInputError as error:
@@ -709,6 +778,7 @@ __all__ = [
     "CONTROL_FRAMES",
     "FORMAT",
     "MAX_EVENT_NAME_BYTES",
+    "PARTIAL_SUFFIX",
     "VERSION",
     "Demonstration",
     "DemonstrationWriter",

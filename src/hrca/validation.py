@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import numbers
 from collections.abc import Sequence
 
@@ -9,6 +10,14 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from hrca.errors import InvalidInputError
+
+log = logging.getLogger(__name__)
+
+#: Largest |‖q‖ − 1| accepted of a quaternion from outside (a file, a caller). Within it the
+#: quaternion is normalised; beyond it, it is no rotation but a mistake (a scale, a typo).
+QUATERNION_NORM_TOLERANCE = 1e-3
+#: |‖q‖ − 1| above which normalising is logged: more than float32 round-off.
+_QUATERNION_DRIFT = 1e-6
 
 
 def finite_array(name: str, value: ArrayLike, shape: Sequence[int | None] | None = None) -> NDArray:
@@ -57,6 +66,54 @@ def positive_float(name: str, value: float) -> float:
     if not np.isfinite(number) or number <= 0.0:
         raise InvalidInputError(f"{name} must be a finite number > 0, got {value!r}")
     return number
+
+
+def float_in(name: str, value: float, low: float, high: float, low_open: bool = False) -> float:
+    """Return `value` as a float, checking that it is a finite real number in [low, high]
+    ((low, high] where `low_open`)."""
+    interval = f"{'(' if low_open else '['}{low:g}, {high:g}]"
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise InvalidInputError(f"{name} must be a finite number in {interval}, got {value!r}")
+    number = float(value)
+    if not (low < number if low_open else low <= number) or not number <= high:
+        raise InvalidInputError(f"{name} must be a finite number in {interval}, got {value!r}")
+    return number
+
+
+def unit_quaternions(name: str, value: ArrayLike) -> NDArray:
+    """Quaternions (..., 4) (w, x, y, z) from outside, scaled to unit norm.
+
+    A norm off 1 by more than round-off (1e-6) is normalised with a logged warning, one off
+    by more than `QUATERNION_NORM_TOLERANCE` is refused.
+
+    Raises
+    ------
+    InvalidInputError
+        If the values are not finite numbers of shape (..., 4), or a norm is off 1 by more
+        than `QUATERNION_NORM_TOLERANCE` (the message names `name`, the index and the norm).
+    """
+    q = finite_array(name, value)
+    if q.ndim == 0 or q.shape[-1] != 4:
+        raise InvalidInputError(f"{name} must have shape (..., 4) (w, x, y, z), got {q.shape}")
+    norm = np.linalg.norm(q, axis=-1)
+    off = np.abs(norm - 1.0)
+    if off.size and off.max() > QUATERNION_NORM_TOLERANCE:
+        first = int(np.argmax(off.reshape(-1) > QUATERNION_NORM_TOLERANCE))
+        index = tuple(int(i) for i in np.unravel_index(first, off.shape))
+        where = f"[{', '.join(str(i) for i in index)}]" if index else ""
+        raise InvalidInputError(
+            f"{name}{where} must be a unit quaternion (w, x, y, z), norm 1 ± "
+            f"{QUATERNION_NORM_TOLERANCE:g}; got {q[index].tolist()} with norm {norm[index]:.6g}"
+        )
+    drifted = int(np.count_nonzero(off > _QUATERNION_DRIFT))
+    if drifted:
+        log.warning(
+            "%s: normalised %d quaternion(s) whose norm was off 1 by up to %.2g",
+            name,
+            drifted,
+            float(off.max()),
+        )
+    return q / norm[..., None]
 
 
 def increasing_times(name: str, value: ArrayLike, min_samples: int = 2) -> NDArray:

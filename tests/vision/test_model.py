@@ -115,8 +115,11 @@ def test_checkpoints_round_trip(tmp_path, light):
 
 def test_broken_checkpoints_are_clear_errors(tmp_path, light):
     path = save_model(tmp_path / "m", light, ModelConfig())
-    with pytest.raises(FileNotFoundError):
+    with pytest.raises(FileNotFoundError, match=r"^no model weights file .*/none\.safetensors$"):
         load_model(tmp_path / "none.safetensors")
+    (tmp_path / "lone.safetensors").write_bytes(path.read_bytes())
+    with pytest.raises(FileNotFoundError, match=r"lone\.safetensors has no sidecar lone\.json"):
+        load_model(tmp_path / "lone.safetensors")
     save_file({"x": torch.zeros(2)}, str(path))
     with pytest.raises(FileFormatError, match="does not fit"):
         load_model(path)
@@ -126,6 +129,14 @@ def test_broken_checkpoints_are_clear_errors(tmp_path, light):
     (tmp_path / "m.json").write_text(json.dumps({"format": "other", "version": 1}))
     with pytest.raises(FileFormatError, match="format 'other'"):
         load_model(path)
+
+
+def test_a_checkpoint_is_never_written_over_a_directory(tmp_path, light):
+    (tmp_path / "m.safetensors").mkdir()
+    with pytest.raises(InvalidInputError, match=r"m\.safetensors is a directory, not a file"):
+        save_model(tmp_path / "m", light, ModelConfig())
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m.safetensors"]
+    assert not list((tmp_path / "m.safetensors").iterdir())
 
 
 def test_local_initial_weights_copy_what_fits(tmp_path, light):

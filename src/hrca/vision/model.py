@@ -40,7 +40,7 @@ from torchvision.ops import FeaturePyramidNetwork, MultiScaleRoIAlign
 from torchvision.ops.feature_pyramid_network import LastLevelMaxPool
 
 from hrca.errors import FileFormatError, InvalidInputError
-from hrca.jsonfile import read_json, write_json
+from hrca.jsonfile import atomic_write, read_json, write_error, write_json
 
 log = logging.getLogger(__name__)
 
@@ -285,19 +285,17 @@ def save_model(
     """Write the weights to `path` (.safetensors; float16 where `half`) and the sidecar
     beside it (same stem, .json); returns the weights' path."""
     path = Path(path).with_suffix(".safetensors")
-    path.parent.mkdir(parents=True, exist_ok=True)
     state = {}
     for name, tensor in model.state_dict().items():
         tensor = tensor.detach().to("cpu").contiguous()
         if half and tensor.is_floating_point():
             tensor = tensor.half()
         state[name] = tensor.clone()
-    temporary = path.with_name(f".{path.name}.tmp")
-    save_file(state, str(temporary), metadata={"format": MODEL_FORMAT})
-    mask = os.umask(0)
-    os.umask(mask)
-    os.chmod(temporary, 0o666 & ~mask)
-    os.replace(temporary, path)
+    with atomic_write(path) as temporary:
+        try:
+            save_file(state, str(temporary), metadata={"format": MODEL_FORMAT})
+        except OSError as error:
+            raise write_error(path, error) from error
     document = {
         "format": MODEL_FORMAT,
         "version": MODEL_VERSION,
@@ -331,13 +329,15 @@ def load_model(path: str | os.PathLike) -> LoadedModel:
     """
     path = Path(path).with_suffix(".safetensors")
     sidecar = path.with_suffix(".json")
+    if not path.is_file():
+        raise FileNotFoundError(f"no model weights file {path}")
+    if not sidecar.is_file():
+        raise FileNotFoundError(f"the model {path} has no sidecar {sidecar.name} beside it")
     document = read_json(sidecar, MODEL_FORMAT, {MODEL_VERSION})
     try:
         config = ModelConfig.from_dict(document["config"])
     except (KeyError, TypeError, InvalidInputError) as error:
         raise FileFormatError(f"{sidecar}: bad model config: {error}") from error
-    if not path.is_file():
-        raise FileNotFoundError(f"no weights file {path} beside {sidecar}")
     model = build_model(config)
     try:
         state = load_file(str(path))
