@@ -24,3 +24,42 @@ def skill(tmp_path_factory):
     from hrca.experiments.generalization import demonstrate_and_learn
 
     return demonstrate_and_learn(tmp_path_factory.mktemp("taught"))
+
+
+@pytest.fixture
+def write_demonstration():
+    """write(path, complete=True, rest=0.5): record the standard synthetic motion (2 s, 3.5 ms
+    cycle, `rest` [s] still at both ends) into a demonstration file at `path`, closed, or
+    left unfinished (at path + ".partial") when not `complete`; returns the file's path."""
+    from hrca.geometry import Pose
+    from hrca.recording import DemonstrationWriter
+
+    def write(path, complete=True, rest=0.5):
+        motion = synthetic_demonstration(np.random.default_rng(3), duration=2.0, n_samples=572)
+        steps = round(rest / 0.0035)
+        positions = np.concatenate(
+            ([motion.positions[0]] * steps, motion.positions, [motion.positions[-1]] * steps)
+        )
+        quaternions = np.concatenate(
+            ([motion.quaternions[0]] * steps, motion.quaternions, [motion.quaternions[-1]] * steps)
+        )
+        writer = DemonstrationWriter(
+            path,
+            robot="synthetic",
+            controller="ktc",
+            gains={"stiffness": np.full(6, 100.0)},
+            T_tool_sensor=Pose(),
+            sensor_frame="ft",
+            T_base_hole=Pose(motion.positions[-1] - [0.0, 0.0, 0.01]),
+            overwrite=True,
+        )
+        for i, (p, q) in enumerate(zip(positions, quaternions, strict=True)):
+            pose = Pose(p, q)
+            writer.append(i * 0.0035, pose, np.zeros(6), np.zeros(6), np.zeros(6), pose)
+        if complete:
+            writer.close()
+            return path
+        writer.abandon()
+        return writer.partial_path
+
+    return write

@@ -7,8 +7,10 @@ from hrca.errors import HrcaError, InvalidInputError
 from hrca.validation import (
     broadcast_batches,
     finite_array,
+    float_in,
     increasing_times,
     positive_float,
+    unit_quaternions,
     vector_batch,
 )
 
@@ -55,3 +57,32 @@ def test_positive_float_refuses_other_types():
         with pytest.raises(InvalidInputError, match="must be a finite number > 0"):
             positive_float("duration", bad)
     assert positive_float("duration", np.float32(2.5)) == 2.5
+
+
+def test_unit_quaternions_keep_round_off_normalise_drift_and_refuse_the_rest(caplog):
+    exact = np.array([[0.5, 0.5, 0.5, 0.5], [1.0, 1e-9, 0.0, 0.0]])
+    np.testing.assert_array_equal(unit_quaternions("q", exact), exact)  # kept as given
+    assert caplog.text == ""
+    with caplog.at_level("WARNING", logger="hrca.validation"):
+        drifted = unit_quaternions("q", [[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0005]])
+    np.testing.assert_allclose(np.linalg.norm(drifted, axis=1), 1.0, rtol=0, atol=1e-15)
+    assert "q: normalised 1 quaternion(s) whose norm was off 1 by up to 0.0005" in caplog.text
+    with pytest.raises(InvalidInputError) as error:
+        unit_quaternions("T.quaternion_wxyz", [2.0, 0.0, 0.0, 0.0])
+    assert str(error.value) == (
+        "T.quaternion_wxyz must be a unit quaternion (w, x, y, z), norm 1 ± 0.001; "
+        "got [2.0, 0.0, 0.0, 0.0] with norm 2"
+    )
+    with pytest.raises(InvalidInputError, match=r"q\[1, 0\] must be a unit quaternion"):
+        unit_quaternions("q", [[[1.0, 0.0, 0.0, 0.0]], [[0.0, 0.0, 0.0, 0.0]]])
+    with pytest.raises(InvalidInputError, match=r"q must have shape \(\.\.\., 4\)"):
+        unit_quaternions("q", [1.0, 0.0, 0.0])
+
+
+def test_float_in_checks_the_interval_and_finiteness():
+    assert float_in("d", 600, 0.0, 600.0, low_open=True) == 600.0
+    assert float_in("s", 0, 0.0, 1.0) == 0.0
+    for value in (0.0, -1.0, float("nan"), float("inf"), 600.5, True, "5"):
+        with pytest.raises(InvalidInputError) as error:
+            float_in("d", value, 0.0, 600.0, low_open=True)
+        assert str(error.value) == f"d must be a finite number in (0, 600], got {value!r}"

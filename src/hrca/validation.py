@@ -81,10 +81,11 @@ def float_in(name: str, value: float, low: float, high: float, low_open: bool = 
 
 
 def unit_quaternions(name: str, value: ArrayLike) -> NDArray:
-    """Quaternions (..., 4) (w, x, y, z) from outside, scaled to unit norm.
+    """Quaternions (..., 4) (w, x, y, z) from outside, of unit norm.
 
-    A norm off 1 by more than round-off (1e-6) is normalised with a logged warning, one off
-    by more than `QUATERNION_NORM_TOLERANCE` is refused.
+    A quaternion whose norm is 1 to round-off (1e-6) is returned as it is; one off by more is
+    normalised with a logged warning; one off by more than `QUATERNION_NORM_TOLERANCE` is
+    refused.
 
     Raises
     ------
@@ -106,14 +107,15 @@ def unit_quaternions(name: str, value: ArrayLike) -> NDArray:
             f"{QUATERNION_NORM_TOLERANCE:g}; got {q[index].tolist()} with norm {norm[index]:.6g}"
         )
     drifted = int(np.count_nonzero(off > _QUATERNION_DRIFT))
-    if drifted:
-        log.warning(
-            "%s: normalised %d quaternion(s) whose norm was off 1 by up to %.2g",
-            name,
-            drifted,
-            float(off.max()),
-        )
-    return q / norm[..., None]
+    if not drifted:
+        return q
+    log.warning(
+        "%s: normalised %d quaternion(s) whose norm was off 1 by up to %.2g",
+        name,
+        drifted,
+        float(off.max()),
+    )
+    return q / np.where(off > _QUATERNION_DRIFT, norm, 1.0)[..., None]
 
 
 def increasing_times(name: str, value: ArrayLike, min_samples: int = 2) -> NDArray:

@@ -1,11 +1,14 @@
 """The skill: learned in the hole frame, goal T_base_hole · T_hole_ee, file round trip."""
 
+import json
+
 import numpy as np
 import pytest
 
 from hrca.assembly.skill import Skill
-from hrca.errors import FileFormatError
+from hrca.errors import FileFormatError, InvalidInputError
 from hrca.geometry import Pose, quat_exp, quat_rotate
+from hrca.recording import read_demonstration
 
 
 def test_the_skill_file_round_trips(skill, tmp_path):
@@ -15,7 +18,8 @@ def test_the_skill_file_round_trips(skill, tmp_path):
     hole = Pose([0.5, 0.05, 0.12], quat_exp([0.0, 0.0, 0.2]))
     start = Pose([0.45, 0.0, 0.3], [0.0, 1.0, 0.0, 0.0])
     a, b = skill.plan(start, hole, 0.0035), again.plan(start, hole, 0.0035)
-    np.testing.assert_array_equal(a.positions, b.positions)
+    # Pose renormalises T_hole_ee's quaternion on load: the plans agree to round-off
+    np.testing.assert_allclose(a.positions, b.positions, rtol=0, atol=1e-12)
 
 
 def test_a_broken_skill_file_says_what_is_wrong(tmp_path):
@@ -35,3 +39,48 @@ def test_the_plan_ends_at_the_hole_and_comes_down_its_axis(skill):
     before = plan.positions[np.flatnonzero(np.linalg.norm(plan.positions - end, axis=1) > 0.01)[-1]]
     direction = (end - before) / np.linalg.norm(end - before)
     assert np.degrees(np.arccos(-direction @ axis)) < 2.0
+
+
+def test_an_incomplete_demonstration_is_refused_unless_allowed(tmp_path, write_demonstration):
+    partial = write_demonstration(tmp_path / "demo.h5", complete=False)
+    demo = read_demonstration(partial)
+    with pytest.raises(InvalidInputError) as error:
+        Skill.from_demonstration(demo, 20, {"file": str(partial)})
+    message = str(error.value)
+    assert f"the demonstration {partial} is incomplete (complete = 0" in message
+    assert f"it holds {len(demo)} samples, 3.0 s" in message
+    assert "allow_incomplete=True (hrca learn --allow-incomplete)" in message
+    assert "\n" not in message
+    skill = Skill.from_demonstration(demo, 20, allow_incomplete=True)
+    assert skill.source["samples"] < len(demo)  # the rests are trimmed
+
+
+def test_a_skill_is_never_saved_over_its_demonstration(tmp_path, write_demonstration):
+    path = write_demonstration(tmp_path / "demo.h5")
+    before = path.read_bytes()
+    skill = Skill.from_demonstration(read_demonstration(path), 20, {"file": str(path)})
+    (tmp_path / "link.json").symlink_to(path)
+    for target in (path, tmp_path / "link.json", tmp_path / "." / "demo.h5"):
+        with pytest.raises(InvalidInputError, match=r"is the demonstration .*demo\.h5 itself"):
+            skill.save(target)
+    assert path.read_bytes() == before
+    skill.save(tmp_path / "skill.json")
+    assert Skill.load(tmp_path / "skill.json").source["file"] == str(path)
+
+
+@pytest.mark.parametrize(
+    ("quaternion", "norm"), [([2.0, 0.0, 0.0, 0.0], "2"), ([0.0, 0.0, 0.0, 0.0], "0")]
+)
+def test_a_skill_file_with_a_non_unit_quaternion_is_refused(
+    tmp_path, write_demonstration, quaternion, norm
+):
+    demo = read_demonstration(write_demonstration(tmp_path / "demo.h5"))
+    document = Skill.from_demonstration(demo, 20).to_dict()
+    document["T_hole_ee"]["quaternion_wxyz"] = quaternion
+    (tmp_path / "skill.json").write_text(json.dumps(document))
+    with pytest.raises(FileFormatError) as error:
+        Skill.load(tmp_path / "skill.json")
+    assert str(error.value) == (
+        f"{tmp_path / 'skill.json'}: T_hole_ee.quaternion_wxyz must be a unit quaternion "
+        f"(w, x, y, z), norm 1 ± 0.001; got {quaternion} with norm {norm}"
+    )

@@ -11,6 +11,7 @@ demonstrated angle).
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from typing import Any
 
@@ -20,8 +21,9 @@ from numpy.typing import NDArray
 from hrca.dmp import PoseDMP
 from hrca.errors import InvalidInputError
 from hrca.geometry import Pose, quat_multiply
-from hrca.jsonfile import JsonDocument
+from hrca.jsonfile import JsonDocument, refuse_same_file
 from hrca.recording import Demonstration
+from hrca.validation import unit_quaternions
 
 #: Tool speed [m/s] above which the demonstration counts as moving (for trimming the rests).
 MOVING_SPEED = 0.002
@@ -71,16 +73,31 @@ class Skill(JsonDocument):
 
     @classmethod
     def from_demonstration(
-        cls, demo: Demonstration, n_basis: int = 60, source: dict[str, Any] | None = None
+        cls,
+        demo: Demonstration,
+        n_basis: int = 60,
+        source: dict[str, Any] | None = None,
+        allow_incomplete: bool = False,
     ) -> Skill:
         """Learn from a demonstration file's content: trims the rests at both ends and fits
-        the motion in the frame of `demo.hole`.
+        the motion in the frame of `demo.hole`. `source` goes into the skill's record (with
+        ``file``, the demonstration's path, which `save` then never writes over).
 
         Raises
         ------
         InvalidInputError
-            If the demonstration has no hole pose, or does not move.
+            If the demonstration is incomplete (its recording never finished: ``complete``
+            0) and not `allow_incomplete`, has no hole pose, or does not move.
         """
+        source = dict(source or {})
+        if not demo.complete and not allow_incomplete:
+            name = f" {source['file']}" if "file" in source else ""
+            seconds = float(demo.times[-1] - demo.times[0]) if len(demo) else 0.0
+            raise InvalidInputError(
+                f"the demonstration{name} is incomplete (complete = 0: its recording never "
+                f"finished); it holds {len(demo)} samples, {seconds:.1f} s. Learn from it "
+                "only on purpose: allow_incomplete=True (hrca learn --allow-incomplete)"
+            )
         if demo.hole is None:
             raise InvalidInputError(
                 "the demonstration has no hole pose (T_base_hole); record it with "
@@ -98,8 +115,15 @@ class Skill(JsonDocument):
             "duration_s": float(times[-1]),
             "samples": int(times.size),
         }
-        info.update(source or {})
+        info.update(source)
         return cls(dmp, Pose(positions[-1], quaternions[-1]), info)
+
+    def save(self, path: str | os.PathLike) -> None:
+        """Write the skill to `path` (atomic); never over the demonstration it was learned
+        from (``source["file"]``): InvalidInputError."""
+        if "file" in self.source:
+            refuse_same_file(path, self.source["file"], "the demonstration")
+        super().save(path)
 
     def goal(self, T_base_hole: Pose) -> Pose:
         """Where the tool ends for a hole at `T_base_hole`: ``T_base_hole · T_hole_ee``."""
@@ -140,9 +164,11 @@ class Skill(JsonDocument):
         """Inverse of `to_dict`."""
         if document["frame"] != "hole":
             raise InvalidInputError(f"skill frame must be 'hole', got {document['frame']!r}")
+        end = document["T_hole_ee"]
+        quaternion = unit_quaternions("T_hole_ee.quaternion_wxyz", end["quaternion_wxyz"])
         return cls(
             PoseDMP.from_dict(document["dmp"]),
-            Pose.from_dict(document["T_hole_ee"]),
+            Pose(end["position"], quaternion),
             document.get("source", {}),
         )
 
