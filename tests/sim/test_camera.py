@@ -1,7 +1,10 @@
 """The simulated RGB-D camera: geometry of the rendered depth, the noise model, determinism,
 and `hrca sim view`. Each scene is rendered once (module fixtures)."""
 
+import gc
 import json
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -390,3 +393,51 @@ def test_sim_view_into_a_file_fails_cleanly(tmp_path):
 def test_export_view_refuses_a_negative_seed(tmp_path):
     with pytest.raises(InvalidInputError, match="seed"):
         export_view(-1, tmp_path)
+
+
+UNCLOSED_AT_EXIT = """
+import weakref
+
+import numpy as np
+
+import hrca.sim
+from hrca.sim.camera import SimRGBDCamera
+from hrca.sim.cell import SimCell
+
+weakref.finalize(SimCell, print, "a finaliser registered before the renderer's GL")
+camera = SimRGBDCamera(SimCell.from_seed(0), np.random.default_rng(0))
+camera.capture()
+"""
+
+
+def test_a_camera_is_freed_cleanly_when_collected_closed_or_left_open_at_exit():
+    cell = SimCell.from_seed(0)
+    camera = SimRGBDCamera(cell, np.random.default_rng(0))
+    camera.capture()
+    release = camera._release
+    del camera
+    gc.collect()
+    assert not release.alive  # collected: the renderer was freed
+    with SimRGBDCamera(cell, np.random.default_rng(0)) as camera:
+        camera.capture()
+    assert not camera.connected
+    camera.close()  # idempotent
+    result = subprocess.run(
+        [sys.executable, "-c", UNCLOSED_AT_EXIT], capture_output=True, text=True, check=False
+    )
+    assert result.returncode == 0, result.stderr
+    assert result.stderr == ""
+
+
+def test_hrca_detect_ends_without_a_shutdown_error(tmp_path):
+    command = ["detect", "--seed", "4", "--detector", "classical", "--out", str(tmp_path)]
+    result = subprocess.run(
+        [sys.executable, "-c", "from hrca.cli import app; app()", *command],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert result.returncode == 0, result.stderr
+    assert "Holes found" in result.stdout
+    assert "Exception ignored" not in result.stderr
+    assert result.stderr == ""

@@ -32,11 +32,11 @@ camera does not see them.
 
 from __future__ import annotations
 
-import contextlib
 import functools
 import logging
 import os
 import re
+import weakref
 from dataclasses import asdict, dataclass
 
 import mujoco
@@ -376,6 +376,18 @@ def project(p_camera: NDArray, intrinsics: CameraIntrinsics) -> NDArray:
     )
 
 
+def _free_renderer(gl: mujoco.GLContext | None, context: mujoco.MjrContext | None) -> None:
+    """Free MuJoCo's renderer `context` and its OpenGL context `gl` (either may be None)."""
+    if gl is None:
+        return
+    try:
+        if context is not None:
+            gl.make_current()
+            context.free()
+    finally:
+        gl.free()
+
+
 class SimRGBDCamera(RGBDCamera):
     """The cell's D435, rendered by MuJoCo.
 
@@ -424,6 +436,7 @@ class SimRGBDCamera(RGBDCamera):
         self._gl: mujoco.GLContext | None = None
         self._context: mujoco.MjrContext | None = None
         self._scene: mujoco.MjvScene | None = None
+        self._release: weakref.finalize | None = None
         w, h = self._intrinsics.width, self._intrinsics.height
         self._rect = mujoco.MjrRect(0, 0, w, h)
         self._rgb = np.empty((h, w, 3), dtype=np.uint8)
@@ -471,18 +484,25 @@ class SimRGBDCamera(RGBDCamera):
                 f"the model's offscreen buffer is {model.vis.global_.offwidth} × "
                 f"{model.vis.global_.offheight} px, the camera needs {w} × {h}"
             )
+        gl = context = None
         try:
-            self._gl = mujoco.GLContext(w, h)
-            self._gl.make_current()
-            self._context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150)
+            gl = mujoco.GLContext(w, h)
+            gl.make_current()
+            context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150)
         except Exception as error:  # the GL backends raise many kinds of errors
-            self.close()
+            _free_renderer(gl, context)
             backend = getattr(mujoco.GLContext, "__module__", "?")
             raise DeviceError(
                 f"cannot create an OpenGL context for rendering ({backend}, MUJOCO_GL="
                 f"{os.environ.get('MUJOCO_GL')!r}): {error}. Import hrca.sim before mujoco, "
                 "so that it can choose EGL or OSMesa"
             ) from error
+        # Freed by `close` or when the camera is collected; not at interpreter exit, where the
+        # GL library may have shut down already (and a __del__ would find the modules gone):
+        # the process's end frees it then.
+        self._release = weakref.finalize(self, _free_renderer, gl, context)
+        self._release.atexit = False
+        self._gl, self._context = gl, context
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._context)
         self._context.readDepthMap = mujoco.mjtDepthMap.mjDEPTH_ZEROFAR  # 1 near, 0 far
         self._scene = mujoco.MjvScene(model, maxgeom=max(1000, 2 * model.ngeom))
@@ -490,18 +510,9 @@ class SimRGBDCamera(RGBDCamera):
 
     def close(self) -> None:
         """Free the renderer (idempotent); `capture` connects again."""
-        if self._context is not None and self._gl is not None:
-            self._gl.make_current()
-            self._context.free()
-        self._context = None
-        if self._gl is not None:
-            self._gl.free()
-        self._gl = None
-        self._scene = None
-
-    def __del__(self) -> None:
-        with contextlib.suppress(Exception):  # at interpreter exit GL may be gone already
-            self.close()
+        if self._release is not None:
+            self._release()
+        self._release = self._context = self._gl = self._scene = None
 
     def T_base_camera(self) -> Pose:
         """The optical frame (x right, y down, z forward) in the robot base frame, now."""
