@@ -1,7 +1,9 @@
 """Hole detection on a frame of the twin, and tracking while the bar is carried."""
 
 import numpy as np
+import pytest
 
+from hrca.errors import InvalidInputError
 from hrca.experiments.tracking import detect_frame, track_handover
 from hrca.sim.camera import SimRGBDCamera
 from hrca.sim.carry import hole_poses_now
@@ -37,3 +39,20 @@ def test_the_holes_are_tracked_while_the_bar_is_carried():
     assert result.median_error < 0.001
     assert result.all_found > 0.9
     assert max(seen) > 0.005  # the bar really was carried (out and back)
+
+
+@pytest.mark.parametrize("duration", [0.0, -1.0, float("nan"), float("inf"), 601.0, "5"])
+def test_a_duration_that_is_not_finite_positive_and_bounded_is_refused(duration):
+    with pytest.raises(InvalidInputError) as error:
+        track_handover(SimCell.from_seed(0), None, None, duration)  # refused before any frame
+    assert str(error.value) == (
+        f"duration [s] must be a finite number in (0, 600], got {duration!r}"
+    )
+
+
+def test_the_shortest_duration_still_scores_one_frame():
+    cell = SimCell.from_seed(22)
+    with SimRGBDCamera(cell, np.random.default_rng(22)) as camera:
+        result = track_handover(cell, camera, ClassicalHoleDetector(), duration=1e-9)
+    assert result.frames == 1
+    assert result.last.detections is not None

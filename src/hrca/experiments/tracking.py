@@ -16,7 +16,11 @@ from hrca.hardware.interfaces import RGBDFrame
 from hrca.sim.camera import SimRGBDCamera
 from hrca.sim.carry import hole_poses_now, move_bar
 from hrca.sim.cell import SimCell
+from hrca.validation import float_in
 from hrca.vision.localize import HoleDetections
+
+#: Longest hand-over that `track_handover` runs [s].
+MAX_DURATION = 600.0
 
 
 @dataclass(frozen=True)
@@ -66,13 +70,20 @@ def track_handover(
     cell: SimCell, camera: SimRGBDCamera, detector: Detector, duration: float = 3.0
 ) -> TrackingResult:
     """The worker carries the bar 6 cm sideways and back, turning it by up to 10°, over
-    `duration` [s] of wall time; every frame the detector can take is scored."""
+    `duration` [s] of wall time; every frame the detector can take is scored (one at least).
+
+    Raises
+    ------
+    InvalidInputError
+        If `duration` is not a finite number in (0, MAX_DURATION].
+    """
+    duration = float_in("duration [s]", duration, 0.0, MAX_DURATION, low_open=True)
     start_pose = cell.scene.T_base_fixture()
     errors, times, complete = [], [], []
     start = time.perf_counter()
-    last = None
-    while (elapsed := time.perf_counter() - start) < duration:
-        phase = np.sin(np.pi * elapsed / duration)  # out and back
+    while True:
+        elapsed = time.perf_counter() - start
+        phase = np.sin(np.pi * min(elapsed / duration, 1.0))  # out and back
         turn = quat_exp([0.0, 0.0, 0.5 * np.radians(10.0 * phase)])
         shift = np.array([0.0, -0.06 * phase, 0.0])
         move_bar(
@@ -83,8 +94,9 @@ def track_handover(
         errors.extend(last.errors.values())
         complete.append(len(last.errors) == len(last.truth))
         times.append(elapsed)
+        if time.perf_counter() - start >= duration:
+            break
     wall = time.perf_counter() - start
-    assert last is not None
     found = np.array(errors) if errors else np.array([np.nan])
     return TrackingResult(
         len(times),
