@@ -87,7 +87,36 @@ def test_a_controller_sensor_needs_its_port(tmp_path):
         (
             "max_step_m = 0.001",
             "max_step_m = -1",
-            "robot.max_step_m: expected a finite number > 0, got -1",
+            "robot.max_step_m: expected a finite number > 0 and ≤ 0.0035 (1 m/s at the 3.5 ms "
+            "cycle of a CR800), got -1",
+        ),
+        (
+            "max_step_m = 0.001",
+            "max_step_m = 5.0",
+            "robot.max_step_m: expected a finite number > 0 and ≤ 0.0035 (1 m/s at the 3.5 ms "
+            "cycle of a CR800), got 5.0",
+        ),
+        (
+            'controller = "CR800"          # "CR800" (3.5 ms cycle) or "Q" (7.1 ms)\n'
+            "max_step_m = 0.001",
+            'controller = "Q"\nmax_step_m = 0.0075',
+            "robot.max_step_m: expected a finite number > 0 and ≤ 0.0071 (1 m/s at the 7.1 ms "
+            "cycle of a Q), got 0.0075",
+        ),
+        (
+            "max_step_rad = 0.01",
+            "max_step_rad = 1.0",
+            "robot.max_step_rad: expected a finite number > 0 and ≤ 0.0109956 (3.14 rad/s at",
+        ),
+        (
+            "max_joint_step_rad = 0.01",
+            "max_joint_step_rad = 0.5",
+            "robot.max_joint_step_rad: expected a finite number > 0 and ≤ 0.0109956",
+        ),
+        (
+            "max_lost = 5 ",
+            "max_lost = 500 ",
+            "robot.max_lost: expected an integer in 1…100, got 500",
         ),
         ('host = "192.168.0.20"', "host = 20", "robot.host: expected a non-empty string, got 20"),
         ('host = "192.168.0.20"\n', "", "robot.host: expected a value (the field is required)"),
@@ -96,7 +125,18 @@ def test_a_controller_sensor_needs_its_port(tmp_path):
             "joint_limits_deg = [",
             "robot.joint_limits_deg: expected an array of 6 × 2",
         ),
-        ("[-240, 240]", "[240, -240]", "robot.joint_limits_deg: expected [lower, upper] pairs"),
+        (
+            "[-240, 240]",
+            "[240, -240]",
+            "robot.joint_limits_deg: expected J1 as [lower, upper] [deg] with lower < upper, "
+            "within ±360°, got [240.0, -240.0]",
+        ),
+        (
+            "[-360, 360]]",
+            "[-720, 360]]",
+            "robot.joint_limits_deg: expected J6 as [lower, upper] [deg] with lower < upper, "
+            "within ±360°, got [-720.0, 360.0]",
+        ),
         (
             'kind = "netft"',
             'kind = "ati"',
@@ -110,7 +150,35 @@ def test_a_controller_sensor_needs_its_port(tmp_path):
         (
             "quaternion_wxyz = [1.0, 0.0, 0.0, 0.0]",
             "quaternion_wxyz = [0.0, 0.0, 0.0, 0.0]",
-            "force_torque.T_tool_sensor.quaternion_wxyz: expected a non-zero quaternion",
+            "force_torque.T_tool_sensor.quaternion_wxyz must be a unit quaternion (w, x, y, z), "
+            "norm 1 ± 0.001; got [0.0, 0.0, 0.0, 0.0] with norm 0",
+        ),
+        (
+            "quaternion_wxyz = [1.0, 0.0, 0.0, 0.0]",
+            "quaternion_wxyz = [2.0, 0.0, 0.0, 0.0]",
+            "force_torque.T_tool_sensor.quaternion_wxyz must be a unit quaternion (w, x, y, z), "
+            "norm 1 ± 0.001; got [2.0, 0.0, 0.0, 0.0] with norm 2",
+        ),
+        (
+            "quaternion_wxyz = [0.0, 0.70710678, 0.70710678, 0.0]",
+            "quaternion_wxyz = [0.0, 0.7, 0.7, 0.0]",
+            "camera.T_base_camera.quaternion_wxyz must be a unit quaternion (w, x, y, z), norm 1 "
+            "± 0.001; got [0.0, 0.7, 0.7, 0.0] with norm 0.989949",
+        ),
+        (
+            "rate_hz = 1000.0",
+            "rate_hz = 1e6",
+            "force_torque.rate_hz: expected a finite number ≥ 10 and ≤ 10000 [Hz], got 1000000.0",
+        ),
+        (
+            "force_range_n = 200.0",
+            "force_range_n = 2e5",
+            "force_torque.force_range_n: expected a finite number > 0 and ≤ 10000 [N], got",
+        ),
+        (
+            "torque_range_nm = 4.0",
+            "torque_range_nm = inf",
+            "force_torque.torque_range_nm: expected a finite number > 0 and ≤ 1000 [N·m], got inf",
         ),
         (
             "mass_kg = 0.95",
@@ -127,6 +195,16 @@ def test_a_controller_sensor_needs_its_port(tmp_path):
         ("close_output = 901", "close_output = 1.5", "gripper.close_output: expected a signal"),
         ("close_output = 901", "close_output = 930", "gripper: open and close outputs must be"),
         ("timeout_s = 2.0", "timeout_s = 0", "gripper.timeout_s: expected a finite number > 0"),
+        (
+            "timeout_s = 2.0",
+            "timeout_s = 3600.0",
+            "gripper.timeout_s: expected a finite number > 0 and ≤ 30 [s], got 3600.0",
+        ),
+        (
+            "debounce_s = 0.05",
+            "debounce_s = 5.0",
+            "pedal.debounce_s: expected a finite number > 0 and ≤ 1 [s], got 5.0",
+        ),
         ("opened_input = 900", "opened_inpt = 900", "gripper.opened_inpt: expected no such"),
         (
             'frame = "base"',
@@ -148,6 +226,47 @@ def test_a_controller_sensor_needs_its_port(tmp_path):
             "[[0.15, -0.6, 0.02], [0.85, 0.6, 0.9]]",
             "[[0.85, -0.6, 0.02], [0.15, 0.6, 0.9]]",
             "safety.workspace: expected [lower corner, upper corner]",
+        ),
+        (
+            "[[0.15, -0.6, 0.02], [0.85, 0.6, 0.9]]",
+            "[[0.15, -0.6, 0.02], [0.85, 0.6, 900.0]]",
+            "safety.workspace: expected [lower corner, upper corner] [m] with lower < upper, "
+            "within ±2 m of the base, got [[0.15, -0.6, 0.02], [0.85, 0.6, 900.0]]",
+        ),
+        (
+            "speed = 0.25",
+            "speed = 250.0",
+            "safety.speed: expected a finite number > 0 and ≤ 1 [m/s], got 250.0",
+        ),
+        (
+            "angular_speed = 1.0",
+            "angular_speed = 10.0",
+            "safety.angular_speed: expected a finite number > 0 and ≤ 3.14159 [rad/s], got 10.0",
+        ),
+        (
+            "angular_acceleration = 8.0",
+            "angular_acceleration = 800.0",
+            "safety.angular_acceleration: expected a finite number > 0 and ≤ 50 [rad/s²], got",
+        ),
+        (
+            "acceleration = 2.0\n",
+            "acceleration = 20.0\n",
+            "safety.acceleration: expected a finite number > 0 and ≤ 10 [m/s²], got 20.0",
+        ),
+        (
+            "force_limit = 140.0",
+            "force_limit = 1400.0",
+            "safety.force_limit: expected a finite number > 0 and ≤ 300 [N], got 1400.0",
+        ),
+        (
+            "torque_limit = 15.0",
+            "torque_limit = 150.0",
+            "safety.torque_limit: expected a finite number > 0 and ≤ 50 [N·m], got 150.0",
+        ),
+        (
+            "max_age = 0.02",
+            "max_age = 2.0",
+            "safety.max_age: expected a finite number > 0 and ≤ 0.1 [s], got 2.0",
         ),
         ("speed = 0.25", "speeed = 0.25", "safety.speeed: expected no such field (misspelt?)"),
         ("[tool]", "[tools]\n[tool]", "tools: expected no such field"),

@@ -5,8 +5,12 @@ one that is wrong, what was expected and what was given (`FileFormatError`); unk
 are errors too (a typo never falls back to a default silently).
 
 Units are SI and in the field names (``_m``, ``_rad``, ``_deg``, ``_hz``, ``_n``, ``_nm``,
-``_kg``, ``_s``); quaternions are (w, x, y, z). The [ktc] and [safety] tables take the field
+``_kg``, ``_s``); quaternions are (w, x, y, z), of unit norm (to
+`hrca.validation.QUATERNION_NORM_TOLERANCE`). The [ktc] and [safety] tables take the field
 names of `KTCGains` and `SafetyLimits` (SI, as documented there).
+
+Every limit is bounded by what is physically sane for a cobot cell (docs/real-cell.md lists
+the bounds): a value beyond is a typo or a unit mistake, never a setting.
 """
 
 from __future__ import annotations
@@ -27,7 +31,7 @@ from hrca.control.admittance import (
     SafetyLimits,
     ToolLoad,
 )
-from hrca.errors import FileFormatError, HrcaError
+from hrca.errors import FileFormatError, HrcaError, InvalidInputError
 from hrca.geometry import Pose
 from hrca.hardware.clock import WallClock
 from hrca.hardware.controller_ft import MelfaPrintSource
@@ -38,10 +42,32 @@ from hrca.hardware.netft import RDT_PORT, NetFTSensor
 from hrca.hardware.pedal import EvdevPedal
 from hrca.hardware.realsense import RealSenseCamera
 from hrca.hardware.wrench_stream import StreamedForceTorqueSensor
+from hrca.validation import unit_quaternions
 
 #: The version of the cell file this module reads.
 VERSION = 1
 FT_KINDS = ("netft", "controller")
+
+#: Fastest tool speed a limit may allow [m/s]: bounds robot.max_step_m (per cycle) and
+#: safety.speed.
+MAX_TOOL_SPEED = 1.0
+#: Fastest turn a limit may allow [rad/s]: bounds robot.max_step_rad and
+#: robot.max_joint_step_rad (per cycle) and safety.angular_speed.
+MAX_ANGULAR_SPEED = math.pi
+#: Largest joint limit [deg], either way.
+MAX_JOINT_LIMIT_DEG = 360.0
+#: Largest |coordinate| of a workspace corner [m] (the arm's reach is under 1 m).
+MAX_WORKSPACE_M = 2.0
+#: Largest value of the other [safety] limits, with their units.
+SAFETY_BOUNDS = {
+    "speed": (MAX_TOOL_SPEED, "m/s"),
+    "angular_speed": (MAX_ANGULAR_SPEED, "rad/s"),
+    "acceleration": (10.0, "m/s²"),
+    "angular_acceleration": (50.0, "rad/s²"),
+    "force_limit": (300.0, "N"),
+    "torque_limit": (50.0, "N·m"),
+    "max_age": (0.1, "s"),
+}
 
 
 @dataclass(frozen=True)
@@ -139,9 +165,13 @@ class _Table:
             raise self.error("", "a table", data)
         self.data = dict(data)
 
+    def field(self, name: str) -> str:
+        return f"{self.where}.{name}".strip(".") if name else self.where
+
     def error(self, name: str, expected: str, given: Any) -> FileFormatError:
-        field_name = f"{self.where}.{name}".strip(".") if name else self.where
-        return FileFormatError(f"{self.file}: {field_name}: expected {expected}, got {given!r}")
+        return FileFormatError(
+            f"{self.file}: {self.field(name)}: expected {expected}, got {given!r}"
+        )
 
     def has(self, name: str) -> bool:
         return name in self.data
@@ -159,15 +189,27 @@ class _Table:
             raise self.error(name, "a non-empty string", value)
         return value
 
-    def number(self, name: str, default: Any = ..., minimum: float = 0.0, open_: bool = True):
+    def number(
+        self,
+        name: str,
+        default: Any = ...,
+        minimum: float = 0.0,
+        open_: bool = True,
+        maximum: float = math.inf,
+        why: str = "",
+    ):
+        """A number > `minimum` (≥ where not `open_`) and ≤ `maximum`; `why` explains the
+        bound in the message (e.g. its units)."""
         value = self.raw(name, default)
         if value is default:
             return value
         ok = isinstance(value, numbers.Real) and not isinstance(value, bool)
         ok = ok and math.isfinite(value) and (value > minimum if open_ else value >= minimum)
-        if not ok:
-            relation = ">" if open_ else "≥"
-            raise self.error(name, f"a finite number {relation} {minimum:g}", value)
+        if not ok or value > maximum:
+            expected = f"a finite number {'>' if open_ else '≥'} {minimum:g}"
+            if math.isfinite(maximum):
+                expected += f" and ≤ {maximum:g}"
+            raise self.error(name, expected + (f" {why}" if why else ""), value)
         return float(value)
 
     def integer(self, name: str, default: Any = ..., low: int = 1, high: int = 65535):
@@ -218,8 +260,10 @@ class _Table:
         assert table is not None
         position = table.vector("position_m", (3,))
         quaternion = table.vector("quaternion_wxyz", (4,), np.array([1.0, 0.0, 0.0, 0.0]))
-        if np.linalg.norm(quaternion) < 1e-9:
-            raise table.error("quaternion_wxyz", "a non-zero quaternion (w, x, y, z)", quaternion)
+        try:
+            quaternion = unit_quaternions(table.field("quaternion_wxyz"), quaternion)
+        except InvalidInputError as error:
+            raise FileFormatError(f"{self.file}: {error}") from error
         table.finish()
         return Pose(position, quaternion)
 
@@ -230,20 +274,42 @@ class _Table:
 
 
 def _robot(table: _Table) -> RobotConfig:
-    limits = np.radians(table.vector("joint_limits_deg", (6, 2)))
-    if np.any(limits[:, 0] >= limits[:, 1]):
-        raise table.error("joint_limits_deg", "[lower, upper] pairs with lower < upper", limits)
+    degrees = table.vector("joint_limits_deg", (6, 2))
+    for joint, (lower, upper) in enumerate(degrees.tolist(), start=1):
+        if not lower < upper or max(abs(lower), abs(upper)) > MAX_JOINT_LIMIT_DEG:
+            expected = (
+                f"J{joint} as [lower, upper] [deg] with lower < upper, within "
+                f"±{MAX_JOINT_LIMIT_DEG:g}°"
+            )
+            raise table.error("joint_limits_deg", expected, [lower, upper])
     stiffness = table.vector("program_stiffness", (6,), None)
     if stiffness is not None and np.any(stiffness <= 0):
         raise table.error("program_stiffness", "6 numbers > 0", stiffness.tolist())
+    controller = ControllerType(table.choice("controller", ("CR800", "Q")))
+    period = controller.period
+    cycle = f"{1e3 * period:g} ms cycle of a {controller.value}"
+    step = MAX_TOOL_SPEED * period
+    turn = MAX_ANGULAR_SPEED * period
     config = RobotConfig(
         host=table.text("host"),
         port=table.integer("port", 10000),
-        controller=ControllerType(table.choice("controller", ("CR800", "Q"))),
-        max_step=(table.number("max_step_m"), table.number("max_step_rad")),
-        max_joint_step=table.number("max_joint_step_rad", 0.01),
-        max_lost=table.integer("max_lost", 5, 1, 1000),
-        joint_limits=tuple((float(a), float(b)) for a, b in limits),
+        controller=controller,
+        max_step=(
+            table.number(
+                "max_step_m", maximum=step, why=f"({MAX_TOOL_SPEED:g} m/s at the {cycle})"
+            ),
+            table.number(
+                "max_step_rad", maximum=turn, why=f"({MAX_ANGULAR_SPEED:.3g} rad/s at the {cycle})"
+            ),
+        ),
+        max_joint_step=table.number(
+            "max_joint_step_rad",
+            0.01,
+            maximum=turn,
+            why=f"({MAX_ANGULAR_SPEED:.3g} rad/s at the {cycle})",
+        ),
+        max_lost=table.integer("max_lost", 5, 1, 100),
+        joint_limits=tuple((float(a), float(b)) for a, b in np.radians(degrees)),
         program_stiffness=None if stiffness is None else tuple(stiffness.tolist()),
     )
     table.finish()
@@ -257,9 +323,9 @@ def _force_torque(table: _Table) -> ForceTorqueConfig:
         kind=kind,
         host=table.text("host"),
         port=table.integer("port", RDT_PORT if netft else ...),
-        rate=table.number("rate_hz"),
-        force_range=table.number("force_range_n"),
-        torque_range=table.number("torque_range_nm"),
+        rate=table.number("rate_hz", minimum=10.0, open_=False, maximum=10000.0, why="[Hz]"),
+        force_range=table.number("force_range_n", maximum=10000.0, why="[N]"),
+        torque_range=table.number("torque_range_nm", maximum=1000.0, why="[N·m]"),
         T_tool_sensor=table.pose("T_tool_sensor"),
         counts_per_force=table.number("counts_per_force") if netft else None,
         counts_per_torque=table.number("counts_per_torque") if netft else None,
@@ -305,7 +371,7 @@ def _pedal(table: _Table) -> PedalConfig:
     config = PedalConfig(
         device=table.text("device"),
         key=key,
-        debounce=table.number("debounce_s", 0.05),
+        debounce=table.number("debounce_s", 0.05, maximum=1.0, why="[s]"),
         grab=table.flag("grab", True),
     )
     table.finish()
@@ -326,7 +392,7 @@ def _gripper(table: _Table) -> HandSignals:
         "close_output": signal("close_output"),
         "opened_input": signal("opened_input", None),
         "closed_input": signal("closed_input", None),
-        "timeout": table.number("timeout_s", 2.0),
+        "timeout": table.number("timeout_s", 2.0, maximum=30.0, why="[s]"),
     }
     table.finish()
     try:
@@ -375,12 +441,18 @@ def _safety(table: _Table) -> SafetyLimits:
     for item in fields(SafetyLimits):
         if item.name == "workspace":
             box = table.vector("workspace", (2, 3), np.array(defaults.workspace))
-            if np.any(box[0] >= box[1]):
-                expected = "[lower corner, upper corner] with lower < upper"
+            if np.any(box[0] >= box[1]) or np.any(np.abs(box) > MAX_WORKSPACE_M):
+                expected = (
+                    "[lower corner, upper corner] [m] with lower < upper, within "
+                    f"±{MAX_WORKSPACE_M:g} m of the base"
+                )
                 raise table.error("workspace", expected, box.tolist())
             values["workspace"] = tuple(tuple(corner) for corner in box.tolist())
         else:
-            values[item.name] = table.number(item.name, getattr(defaults, item.name))
+            largest, units = SAFETY_BOUNDS[item.name]
+            values[item.name] = table.number(
+                item.name, getattr(defaults, item.name), maximum=largest, why=f"[{units}]"
+            )
     table.finish()
     return SafetyLimits(**values)
 
