@@ -1,9 +1,13 @@
 """`check_cell` against the fakes: every configured device is connected in turn and
 reported on; one that fails does not hide the others."""
 
+import socket
+
 import numpy as np
 import pytest
+from typer.testing import CliRunner
 
+from hrca.cli import app
 from hrca.hardware.cell_config import load_cell_config
 from hrca.hardware.check import check_cell
 
@@ -70,3 +74,50 @@ def test_check_reads_the_hand_without_moving_it(tmp_path, fake_melfa, fake_netft
     assert gripper.ok
     assert gripper.message == "hand check inputs [901] read: not closed"
     assert fake_melfa.outputs == {}
+
+
+def closed_udp_port():
+    """A UDP port on the loopback with nothing listening (datagrams to it are refused)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+LONG_PEDAL = "/dev/input/by-id/usb-PCsensor_FootSwitch_with_a_long_name-event-kbd"
+
+
+def test_a_refused_sensor_gets_a_hint_and_nothing_is_logged_outside_the_report(
+    tmp_path, fake_melfa, capfd
+):
+    port = closed_udp_port()
+    path = tmp_path / "cell.toml"
+    path.write_text(CELL.format(robot_port=fake_melfa.port, ft_port=port))
+    sensor = check_cell(load_cell_config(path))[1]
+    assert not sensor.ok
+    hint = (
+        f"connection refused: is the Net F/T at 127.0.0.1:{port} on, and is its RDT interface "
+        "enabled (the sensor's web page)?"
+    )
+    assert hint in sensor.message
+    assert sensor.message.count("connection refused") == 1  # the log line is not repeated
+    assert capfd.readouterr().err == ""
+
+
+def test_hrca_check_prints_one_table_and_cuts_nothing(tmp_path, fake_melfa):
+    port = closed_udp_port()
+    path = tmp_path / "cell.toml"
+    cell = CELL.format(robot_port=fake_melfa.port, ft_port=port)
+    path.write_text(cell.replace("/dev/input/no-such-pedal", LONG_PEDAL))
+    narrow = CliRunner().invoke(app, ["check", "--config", str(path)], env={"COLUMNS": "80"})
+    assert narrow.exit_code == 1
+    lines = narrow.output.splitlines()
+    top = next(i for i, line in enumerate(lines) if line.startswith("┏"))
+    title, table = lines[:top], lines[top:]
+    assert "".join(title).replace(" ", "") == f"Devicesof{path}"  # wrapped, not cut
+    assert all(line[:1] in "┏┃┡│└" for line in table)  # and nothing else
+    assert table[-1].startswith("└")
+    assert "…" not in narrow.output
+    cells = "".join(line.split("│")[3] for line in table if line.startswith("│"))
+    message = cells.replace(" ", "")  # as wrapped and folded into the column
+    assert f"cannotopenthepedal{LONG_PEDAL}:" in message
+    assert f"istheNetF/Tat127.0.0.1:{port}on" in message

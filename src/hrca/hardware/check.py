@@ -1,13 +1,16 @@
 """A check of a real cell: connect to each configured device in turn, take a few
 measurements, close it again, and report what works. Nothing moves: the robot is only told
-to hold where it is. Printing is the CLI's job.
+to hold where it is. Printing is the CLI's job: what the drivers log while a device is
+checked goes into that device's report.
 """
 
 from __future__ import annotations
 
+import contextlib
+import logging
 import time
-from collections.abc import Callable
-from dataclasses import dataclass, field
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -144,8 +147,39 @@ def check_cell(config: CellConfig, clock: Clock | None = None) -> list[DeviceRep
     ]
     reports = []
     for name, check in checks:
-        try:
-            reports.append(check(config, clock))
-        except HrcaError as error:
-            reports.append(DeviceReport(name, False, str(error)))
+        with _logged() as logged:
+            try:
+                report = check(config, clock)
+            except HrcaError as error:
+                report = DeviceReport(name, False, str(error))
+        news = [message for message in logged if message not in report.message]
+        reports.append(replace(report, message="; ".join([report.message, *news])))
     return reports
+
+
+class _Collector(logging.Handler):
+    """Keeps the distinct messages of the records it handles."""
+
+    def __init__(self) -> None:
+        super().__init__(logging.WARNING)
+        self.messages: list[str] = []
+
+    def emit(self, record: logging.LogRecord) -> None:
+        message = record.getMessage()
+        if message not in self.messages:
+            self.messages.append(message)
+
+
+@contextlib.contextmanager
+def _logged() -> Iterator[list[str]]:
+    """The warnings and errors hrca's loggers emit while the block runs (drivers' receive
+    threads included), kept from the handlers they would reach otherwise."""
+    logger = logging.getLogger("hrca")
+    collector, propagate = _Collector(), logger.propagate
+    logger.addHandler(collector)
+    logger.propagate = False
+    try:
+        yield collector.messages
+    finally:
+        logger.removeHandler(collector)
+        logger.propagate = propagate

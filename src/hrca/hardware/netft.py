@@ -113,7 +113,14 @@ class RDTSource:
         self._socket.send(encode_request(command, 0))
 
     def receive(self, timeout: float) -> WrenchSample | None:
-        """The next record as a sample, or None after `timeout` [s]."""
+        """The next record as a sample, or None after `timeout` [s].
+
+        Raises
+        ------
+        OSError
+            If the socket is closed or the link fails; a refused connection (the sensor's
+            host answers, nothing listens on the port) says what to check.
+        """
         if self._socket is None:
             raise OSError("the RDT socket is closed")
         self._socket.settimeout(timeout)
@@ -121,6 +128,11 @@ class RDTSource:
             raw = self._socket.recv(512)
         except TimeoutError:
             return None
+        except ConnectionRefusedError as error:
+            raise ConnectionRefusedError(
+                f"connection refused: is {self.description} on, and is its RDT interface "
+                "enabled (the sensor's web page)?"
+            ) from error
         record = decode_record(raw)
         wrench: NDArray = np.array(record.counts, dtype=np.float64) * self._scale
         return WrenchSample(wrench, record.status, record.rdt_sequence, record.status != 0)
