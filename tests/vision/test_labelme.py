@@ -164,3 +164,24 @@ def test_broken_files_are_clear_errors_naming_the_file(tmp_path, document, messa
     with pytest.raises(FileFormatError, match=message) as error:
         read_labelme(path)
     assert "broken.json" in str(error.value)
+
+
+def test_shapes_that_cover_no_pixel_are_left_out_with_a_warning(tmp_path, caplog):
+    shapes = (
+        Shape("hole", ellipse(20.2, 15.7, 6.0, 4.5), "polygon", 0),
+        Shape("hole", [[700.0, 10.0], [720.0, 10.0], [710.0, 30.0]], "polygon", 1),
+        Shape("hole", [[10.0, 10.0], [20.0, 10.0], [30.0, 10.0]], "polygon", 2),
+        Shape("hole", [[5.1, 5.1], [5.9, 5.1], [5.5, 5.9]], "polygon", None),
+        Shape("hole", [[-30.0, 20.0], [-20.0, 20.0]], "circle", None),
+    )
+    path = tmp_path / "frame.json"
+    write_labelme(path, Annotation("frame.png", 64, 48, shapes))
+    with caplog.at_level("WARNING", logger="hrca.vision.labelme"):
+        annotation = read_labelme(path)
+    assert [record.getMessage() for record in caplog.records] == [
+        f"{path}: shape 1 ('hole') lies entirely outside the 64 × 48 px image: it is left out",
+        f"{path}: shape 2 ('hole') has zero area: it is left out",
+        f"{path}: shape 3 ('hole') covers no pixel centre: it is left out",
+        f"{path}: shape 4 ('hole') lies entirely outside the 64 × 48 px image: it is left out",
+    ]
+    assert [instance.group_id for instance in annotation.instances()] == [0]

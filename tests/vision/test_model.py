@@ -178,6 +178,24 @@ def test_a_few_training_steps_write_a_checkpoint_that_evaluates(tmp_path, frames
     assert 0.0 <= scores.recall <= 1.0
 
 
+@pytest.mark.parametrize("score", [-1.0, float("nan"), 5.0, float("inf")])
+def test_a_score_threshold_outside_0_to_1_is_refused(score, frames):
+    with pytest.raises(InvalidInputError) as error:  # before the model is loaded
+        evaluate(SHIPPED_MODEL, [frames], score_threshold=score)
+    assert str(error.value) == f"score_threshold must be a finite number in [0, 1], got {score!r}"
+
+
+def test_frames_without_a_labelled_hole_are_a_clear_error(tmp_path, frames):
+    document = json.loads((frames / "00000.json").read_text())
+    (tmp_path / document["imagePath"]).write_bytes((frames / document["imagePath"]).read_bytes())
+    (tmp_path / "00000.json").write_text(json.dumps(document | {"shapes": []}))
+    with pytest.raises(FileFormatError) as error:
+        evaluate(shipped_model(), [tmp_path], score_threshold=0.5)
+    assert str(error.value) == (
+        f"the 1 labelme frames of {tmp_path} label no hole: recall and mask AP need at least one"
+    )
+
+
 def test_matching_pairs_best_scores_first():
     truth = np.zeros((2, 10, 10), dtype=bool)
     truth[0, 1:4, 1:4] = True

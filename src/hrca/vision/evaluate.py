@@ -29,6 +29,8 @@ from pycocotools import mask as coco_mask
 from pycocotools.coco import COCO
 from pycocotools.cocoeval import COCOeval
 
+from hrca.errors import FileFormatError
+from hrca.validation import float_in
 from hrca.vision.dataset import HoleDataset
 from hrca.vision.model import LoadedModel, detect, load_model
 
@@ -41,7 +43,9 @@ MATCH_IOU = 0.5
 
 @dataclass(frozen=True)
 class Evaluation:
-    """Scores of a detector on a set of frames (see the module docstring)."""
+    """Scores of a detector on a set of frames (see the module docstring); NaN where a
+    figure is undefined: precision without detections, IoU and centre error without a
+    match."""
 
     frames: int
     holes: int
@@ -106,9 +110,13 @@ def evaluate(
 
     Raises
     ------
+    InvalidInputError
+        If `score_threshold` is not a finite number in [0, 1].
     FileFormatError
-        If a folder holds no labelme files or a file is broken.
+        If a folder holds no labelme files, a file is broken, or the files label no hole
+        at all (recall and mask AP need one).
     """
+    score_threshold = float_in("score_threshold", score_threshold, 0.0, 1.0)
     if threads is not None:
         torch.set_num_threads(threads)
     loaded = model if isinstance(model, LoadedModel) else load_model(model)
@@ -136,6 +144,12 @@ def evaluate(
             errors.append(float(np.linalg.norm(_centroid(truth[t]) - _centroid(predicted[p]))))
         if progress is not None:
             progress(k + 1, len(dataset))
+    if holes == 0:
+        folders = ", ".join(str(folder) for folder in data)
+        raise FileFormatError(
+            f"the {len(dataset)} labelme frames of {folders} label no hole: recall and mask "
+            "AP need at least one"
+        )
     ap, ap50 = _coco_ap(images, annotations, results)
     matched = len(ious)
     return Evaluation(
@@ -143,7 +157,7 @@ def evaluate(
         holes=holes,
         detections=detections,
         matched=matched,
-        recall=matched / holes if holes else float("nan"),
+        recall=matched / holes,
         precision=matched / detections if detections else float("nan"),
         mean_iou=float(np.mean(ious)) if ious else float("nan"),
         min_iou=float(np.min(ious)) if ious else float("nan"),
@@ -172,9 +186,7 @@ def _coco_annotation(identifier: int, image: int, mask: NDArray) -> dict:
 
 def _coco_ap(images: list, annotations: list, results: list) -> tuple[float, float]:
     """COCO segmentation AP@[.5:.95] and AP@.5 (pycocotools prints; its output is kept
-    out of stdout)."""
-    if not annotations:
-        return float("nan"), float("nan")
+    out of stdout); `annotations` holds one at least."""
     if not results:
         return 0.0, 0.0
     with contextlib.redirect_stdout(io.StringIO()):

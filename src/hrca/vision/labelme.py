@@ -16,7 +16,9 @@ without ``group_id`` is an instance of its own. For holes, the label is ``hole``
 
 Coordinates: point (x, y) = (column, row) [px], integer values at pixel centres, (0, 0) the
 centre of the top-left pixel (as OpenCV and camera.json). A pixel belongs to a shape when its
-centre lies inside it.
+centre lies inside it. A shape that covers no pixel (entirely outside the image, of zero
+area, or between pixel centres) is no instance: `read_labelme` logs a warning naming the
+file and the shape.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from __future__ import annotations
 import base64
 import binascii
 import io
+import logging
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,6 +40,8 @@ from PIL import Image, UnidentifiedImageError
 
 from hrca.errors import FileFormatError, InvalidInputError
 from hrca.jsonfile import read_json_object, write_json
+
+log = logging.getLogger(__name__)
 
 #: The labelme version written into the files (the format of labelme 5).
 LABELME_VERSION = "5.5.0"
@@ -218,7 +223,34 @@ def read_labelme(path: str | os.PathLike) -> Annotation:
     if image_data is not None and not isinstance(image_data, str):
         raise FileFormatError(f"{path}: imageData must be a base64 string or null")
     shapes = tuple(_shape(path, k, item) for k, item in enumerate(document["shapes"]))
+    for k, shape in enumerate(shapes):
+        reason = _covers_nothing(shape, width, height)
+        if reason is not None:
+            log.warning("%s: shape %d (%r) %s: it is left out", path, k, shape.label, reason)
     return Annotation(str(document["imagePath"]), width, height, shapes, image_data)
+
+
+def _covers_nothing(shape: Shape, width: int, height: int) -> str | None:
+    """Why `shape` covers no pixel of a width × height image; None if it covers one."""
+    if shape.mask(height, width).any():
+        return None
+    p = shape.points
+    if shape.shape_type == "circle":
+        radius = float(np.linalg.norm(p[1] - p[0]))
+        area, lower, upper = np.pi * radius**2, p[0] - radius, p[0] + radius
+    else:
+        x, y = p[:, 0], p[:, 1]
+        area = (
+            abs(float(np.prod(p[1] - p[0])))
+            if shape.shape_type == "rectangle"
+            else abs(float(x @ np.roll(y, 1) - y @ np.roll(x, 1))) / 2.0
+        )
+        lower, upper = p.min(axis=0), p.max(axis=0)
+    if area == 0.0:
+        return "has zero area"
+    if np.any(upper < -0.5) or np.any(lower > np.array([width, height]) - 0.5):
+        return f"lies entirely outside the {width} × {height} px image"
+    return "covers no pixel centre"
 
 
 def _shape(path: Path, index: int, item: Any) -> Shape:
