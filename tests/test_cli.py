@@ -1,7 +1,12 @@
 """The command line."""
 
 import json
+import logging
+import os
+from pathlib import Path
 
+import h5py
+import pytest
 from typer.testing import CliRunner
 
 from hrca import __version__
@@ -121,3 +126,171 @@ def test_vision_synth_writes_labelled_frames_and_eval_refuses_an_empty_folder(tm
     result = runner.invoke(app, ["vision", "eval", "--data", str(tmp_path / "empty")])
     assert result.exit_code == 1
     assert "error:" in result.output
+
+
+@pytest.mark.parametrize(
+    "arguments",
+    [
+        ["teach", "--out", "demo.h5", "--person", "-3"],
+        ["teach", "--out", "demo.h5", "--seed", "-1"],
+        ["demo", "--seed", "-1"],
+        ["dmp-demo", "--seed", "-1"],
+        ["assemble", "--skill", "skill.json", "--seed", "-1"],
+        ["detect", "--seed", "-1"],
+        ["experiment", "ktc", "--seed", "-1"],
+        ["vision", "train", "--data", "data", "--seed", "-1"],
+        ["vision", "synth", "--seed", "-1"],
+        ["sim", "view", "--seed", "-1"],
+    ],
+)
+def test_negative_seeds_are_usage_errors(tmp_path, monkeypatch, arguments):
+    monkeypatch.chdir(tmp_path)
+    result = runner.invoke(app, arguments)
+    assert result.exit_code == 2, result.output
+    option = arguments[-2]
+    assert f"Invalid value for '{option}'" in result.output
+    assert "greater than or equal to 0" in result.output
+    assert "Traceback" not in result.output
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize(
+    ("arguments", "message"),
+    [
+        (["detect", "--live", "--duration", value], f"in (0, 600], got {shown}")
+        for value, shown in [("0", "0.0"), ("-1", "-1.0"), ("nan", "nan"), ("inf", "inf")]
+    ]
+    + [
+        (["vision", "eval", "--data", "data", "--score", value], f"in [0, 1], got {shown}")
+        for value, shown in [("-1", "-1.0"), ("nan", "nan"), ("5", "5.0")]
+    ],
+)
+def test_durations_and_scores_out_of_range_are_usage_errors(
+    tmp_path, monkeypatch, arguments, message
+):
+    monkeypatch.chdir(tmp_path)
+    result = runner.invoke(app, arguments, env={"COLUMNS": "200"})
+    assert result.exit_code == 2, result.output
+    assert f"Invalid value for '{arguments[-2]}'" in result.output
+    assert message in result.output
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_learn_never_writes_over_its_demonstration(tmp_path, write_demonstration):
+    path = write_demonstration(tmp_path / "same.h5")
+    before = path.read_bytes()
+    result = runner.invoke(app, ["learn", str(path), "--out", str(path)])
+    assert result.exit_code == 1
+    assert result.output == (
+        f"error: {path} is the demonstration {path} itself: writing it would destroy it; "
+        "choose another file\n"
+    )
+    assert path.read_bytes() == before
+
+
+@pytest.mark.parametrize(
+    ("target", "kind"),
+    [
+        ("outdir", "a directory"),
+        ("fifo", "a FIFO (named pipe)"),
+        (os.devnull, "a character device"),
+    ],
+)
+def test_learn_refuses_an_output_that_is_not_a_regular_file(
+    tmp_path, write_demonstration, target, kind
+):
+    path = write_demonstration(tmp_path / "demo.h5")
+    out = tmp_path / target
+    if target == "outdir":
+        out.mkdir()
+    elif target == "fifo":
+        os.mkfifo(out)
+    result = runner.invoke(app, ["learn", str(path), "--out", str(out)])
+    assert result.exit_code == 1
+    assert result.output == (
+        f"error: {out} is {kind}, not a file: give the path of a file to write\n"
+    )
+    assert ".tmp" not in result.output
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
+        {"demo.h5", *([target] if target != os.devnull else [])}
+    )
+
+
+def test_learn_refuses_an_incomplete_demonstration_unless_allowed(tmp_path, write_demonstration):
+    partial = write_demonstration(tmp_path / "demo.h5", complete=False)
+    out = tmp_path / "skill.json"
+    refused = runner.invoke(app, ["learn", str(partial), "--out", str(out)])
+    assert refused.exit_code == 1
+    assert refused.output.startswith(f"error: the demonstration {partial} is incomplete")
+    assert "it holds 858 samples, 3.0 s" in refused.output
+    assert "--allow-incomplete" in refused.output
+    assert len(refused.output.splitlines()) == 1
+    assert not out.exists()
+    allowed = runner.invoke(app, ["learn", str(partial), "--out", str(out), "--allow-incomplete"])
+    assert allowed.exit_code == 0, allowed.output
+    assert out.exists()
+
+
+def test_learn_reports_the_samples_in_the_file_and_those_kept(tmp_path, write_demonstration):
+    path = write_demonstration(tmp_path / "demo.h5")
+    out = tmp_path / "skill.json"
+    result = runner.invoke(app, ["learn", str(path), "--out", str(out)], env={"COLUMNS": "300"})
+    assert result.exit_code == 0, result.output
+    kept = json.loads(out.read_text())["source"]["samples"]
+    assert 572 <= kept < 858
+    assert result.output == (
+        f"Learned from {path}: 858 samples (3.0 s) in the file, {kept} kept after trimming the "
+        f"rests at both ends ({json.loads(out.read_text())['source']['duration_s']:.1f} s of "
+        f"motion). Skill: {out}\n"
+    )
+
+
+def test_messages_with_brackets_are_printed_as_they_are(tmp_path):
+    missing = tmp_path / "run[abc]" / "demo.h5"
+    result = runner.invoke(app, ["learn", str(missing)])
+    assert result.exit_code == 1
+    assert result.output == f"error: no demonstration file at {missing}\n"
+    cell = tmp_path / "cell[1].toml"
+    example = Path(__file__).parents[1] / "configs" / "cell.example.toml"
+    text = example.read_text()
+    cell.write_text(text[: text.index("[pedal]")] + text[text.index("[gripper]") :])
+    result = runner.invoke(
+        app, ["teach", "--backend", "melfa", "--config", str(cell), "--out", "demo.h5"]
+    )
+    assert result.exit_code == 1
+    assert result.output == f"error: {cell}: teaching on the cell needs a [pedal]\n"
+
+
+def test_a_missing_checkpoint_names_the_weights_file(tmp_path):
+    (tmp_path / "data").mkdir()
+    result = runner.invoke(
+        app,
+        [
+            "vision",
+            "eval",
+            "--data",
+            str(tmp_path / "data"),
+            "--model",
+            str(tmp_path / "nope.safetensors"),
+        ],
+    )
+    assert result.exit_code == 1
+    assert result.output == f"error: no model weights file {tmp_path / 'nope.safetensors'}\n"
+
+
+def test_warnings_are_console_lines_while_the_command_runs(tmp_path, write_demonstration):
+    path = write_demonstration(tmp_path / "demo.h5")
+    with h5py.File(path, "r+") as f:
+        f["samples/T_base_tool_quaternion"][5] = [1.0 + 2e-4, 0.0, 0.0, 0.0]
+    handlers = list(logging.getLogger().handlers)
+    result = runner.invoke(
+        app, ["learn", str(path), "--out", str(tmp_path / "s.json")], env={"COLUMNS": "300"}
+    )
+    assert result.exit_code == 0, result.output
+    first, second = result.output.splitlines()
+    assert first == (
+        f"warning: {path}: /samples/T_base_tool_quaternion: normalised 1 quaternion(s) whose "
+        "norm was off 1 by up to 0.0002"
+    )
+    assert second.startswith("Learned from")
+    assert logging.getLogger().handlers == handlers  # removed when the command ended

@@ -3,17 +3,20 @@
 from __future__ import annotations
 
 import contextlib
-from collections.abc import Iterator
+import logging
+from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import numpy as np
 import typer
 from rich.console import Console
 from rich.table import Table
+from rich.text import Text
 
 from hrca import __version__
-from hrca.errors import HrcaError
+from hrca.errors import HrcaError, InvalidInputError
+from hrca.validation import float_in
 
 #: The options every command that can drive the real cell takes.
 Backend = Annotated[str, typer.Option(help="sim (the MuJoCo twin) or melfa (the real cell).")]
@@ -24,7 +27,14 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
 )
-console = Console()
+#: Text goes out as it is, never read as Rich markup (a path like run[abc]/demo.h5, a message
+#: naming a [pedal] section); styles come as `Text` spans.
+console = Console(markup=False)
+
+
+def _error(error: BaseException | str) -> None:
+    """Print one red-labelled error line (not wrapped, so that it stays one line)."""
+    console.print(Text.assemble(("error:", "red"), " ", str(error)), soft_wrap=True)
 
 
 @contextlib.contextmanager
@@ -33,8 +43,39 @@ def _clean_errors() -> Iterator[None]:
     try:
         yield
     except (HrcaError, OSError) as error:
-        console.print(f"[red]error:[/red] {error}")
+        _error(error)
         raise typer.Exit(1) from error
+
+
+class _ConsoleLog(logging.Handler):
+    """Warnings logged while a command runs, as ``warning: …`` lines on the console (between
+    its tables and progress displays, not through them behind Rich's back)."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        label = (f"{record.levelname.lower()}:", "yellow")
+        console.print(Text.assemble(label, " ", record.getMessage()), soft_wrap=True)
+
+
+def _checked(check: Callable[[Any], Any]) -> Callable[[Any], Any]:
+    """A typer callback running a library check, its InvalidInputError as a usage error."""
+
+    def callback(value: Any) -> Any:
+        try:
+            return check(value)
+        except InvalidInputError as error:
+            raise typer.BadParameter(str(error)) from error
+
+    return callback
+
+
+def _duration(value: float) -> float:
+    from hrca.experiments.tracking import MAX_DURATION
+
+    return float_in("duration [s]", value, 0.0, MAX_DURATION, low_open=True)
+
+
+def _score(value: float) -> float:
+    return float_in("score threshold", value, 0.0, 1.0)
 
 
 def _version(value: bool) -> None:
@@ -45,12 +86,16 @@ def _version(value: bool) -> None:
 
 @app.callback()
 def main(
+    context: typer.Context,
     version: Annotated[
         bool,
         typer.Option("--version", callback=_version, is_eager=True, help="Show the version."),
     ] = False,
 ) -> None:
     """hrca: teach a cobot an insertion once, repeat it wherever the parts are."""
+    handler, root = _ConsoleLog(logging.WARNING), logging.getLogger()
+    root.addHandler(handler)
+    context.call_on_close(lambda: root.removeHandler(handler))
 
 
 @app.command("dmp-demo")
@@ -58,7 +103,7 @@ def dmp_demo(
     out: Annotated[Path, typer.Option(help="Folder for the skill file and the plot.")] = Path(
         "out"
     ),
-    seed: Annotated[int, typer.Option(help="Seed of the demonstration and the goals.")] = 0,
+    seed: Annotated[int, typer.Option(min=0, help="Seed of the demonstration and the goals.")] = 0,
     goals: Annotated[int, typer.Option(min=1, max=20, help="Number of new goals.")] = 5,
 ) -> None:
     """Learn a 6-DoF DMP from one demonstration and send it to new goals (writes a plot)."""
@@ -111,7 +156,7 @@ def _twin_table(title: str, runs) -> Table:
             mm(run.localization_error),
             mm(run.final_error),
             mm(out.hold_displacement),
-            "[green]done[/green]" if out.success else f"[red]{out.message}[/red]",
+            Text("done", style="green") if out.success else Text(out.message, style="red"),
         )
     return table
 
@@ -125,7 +170,7 @@ def demo(
     detector: Annotated[
         str, typer.Option(help="learned (shipped model) or classical.")
     ] = "learned",
-    seed: Annotated[int, typer.Option(help="First scene seed of the runs.")] = 1,
+    seed: Annotated[int, typer.Option(min=0, help="First scene seed of the runs.")] = 1,
 ) -> None:
     """The whole story in the twin: teach once with the KTC, learn the skill, then assemble
     with the bar placed at random and a random hole, the camera and the pedal in the loop."""
@@ -160,17 +205,28 @@ def learn(
     demonstration: Annotated[Path, typer.Argument(help="Demonstration file (HDF5).")],
     out: Annotated[Path, typer.Option(help="Skill file to write (JSON).")] = Path("skill.json"),
     n_basis: Annotated[int, typer.Option(min=6, help="Basis functions per dimension.")] = 60,
+    allow_incomplete: Annotated[
+        bool,
+        typer.Option(help="Learn from a recording that never finished (complete = 0)."),
+    ] = False,
 ) -> None:
     """Learn the insertion skill (pose DMP in the hole's frame) from one demonstration."""
     from hrca.assembly.skill import Skill
+    from hrca.jsonfile import refuse_same_file
     from hrca.recording import read_demonstration
 
     with _clean_errors():
+        refuse_same_file(out, demonstration, "the demonstration")
         demo = read_demonstration(demonstration)
-        skill = Skill.from_demonstration(demo, n_basis, {"file": str(demonstration)})
+        skill = Skill.from_demonstration(
+            demo, n_basis, {"file": str(demonstration)}, allow_incomplete
+        )
         skill.save(out)
+    seconds = float(demo.times[-1] - demo.times[0])
     console.print(
-        f"Learned from {len(demo)} samples ({skill.source['duration_s']:.1f} s of motion): {out}"
+        f"Learned from {demonstration}: {len(demo)} samples ({seconds:.1f} s) in the file, "
+        f"{skill.source['samples']} kept after trimming the rests at both ends "
+        f"({skill.source['duration_s']:.1f} s of motion). Skill: {out}"
     )
 
 
@@ -219,7 +275,7 @@ def assemble(
     hole: Annotated[str, typer.Option(help="Target hole: 0, 1, 2 or random.")] = "random",
     backend: Backend = "sim",
     config: CellFile = None,
-    seed: Annotated[int, typer.Option(help="Scene seed (bar placement) in the twin.")] = 1,
+    seed: Annotated[int, typer.Option(min=0, help="Scene seed (bar placement) in the twin.")] = 1,
     detector: Annotated[str, typer.Option(help="learned or classical.")] = "learned",
     out: Annotated[Path, typer.Option(help="Run folder.")] = Path("out/assembly"),
 ) -> None:
@@ -270,7 +326,7 @@ def lasa(
         names = shapes or lasa_shapes()
         results = [lasa_reproduction(name, n_basis) for name in names]
     except HrcaError as error:
-        console.print(f"[red]error:[/red] {error}")
+        _error(error)
         raise typer.Exit(1) from error
     table = Table(title=f"LASA, first demonstration of each shape, {n_basis} basis functions")
     for column in ("shape", "samples", "duration [s]", "RMSE [mm]", "max error [mm]"):
@@ -376,8 +432,8 @@ def teach(
     ] = "ktc",
     backend: Backend = "sim",
     config: CellFile = None,
-    seed: Annotated[int, typer.Option(help="Scene seed (bar placement).")] = 0,
-    person: Annotated[int, typer.Option(help="Seed of the simulated person.")] = 1,
+    seed: Annotated[int, typer.Option(min=0, help="Scene seed (bar placement).")] = 0,
+    person: Annotated[int, typer.Option(min=0, help="Seed of the simulated person.")] = 1,
 ) -> None:
     """Record one demonstration of the insertion: in the twin the simulated person pushes; on
     the real cell a person does, between two pedal presses."""
@@ -413,14 +469,17 @@ def check(
     try:
         reports = check_cell(load_cell_config(config))
     except HrcaError as error:
-        console.print(f"[red]error:[/red] {error}")
+        _error(error)
         raise typer.Exit(1) from error
     table = Table(title=f"Devices of {config}")
-    for column in ("device", "ok", "message", "figures"):
-        table.add_column(column)
+    table.add_column("device")
+    table.add_column("ok")
+    for column in ("message", "figures"):  # paths and addresses folded, never cut
+        table.add_column(column, overflow="fold")
     for report in reports:
         figures = ", ".join(f"{k} {v:.4g}" for k, v in report.figures.items())
-        table.add_row(report.name, "yes" if report.ok else "[red]no[/red]", report.message, figures)
+        ok = Text("yes") if report.ok else Text("no", style="red")
+        table.add_row(report.name, ok, report.message, figures)
     console.print(table)
     if not all(report.ok for report in reports):
         raise typer.Exit(1)
@@ -434,7 +493,7 @@ app.add_typer(experiment_app, name="experiment")
 def experiment_ktc(
     out: Annotated[Path, typer.Option(help="Folder for the results.")] = Path("out/ktc"),
     demos: Annotated[int, typer.Option(min=1, max=50, help="Demonstrations per controller.")] = 5,
-    seed: Annotated[int, typer.Option(help="Scene seed.")] = 0,
+    seed: Annotated[int, typer.Option(min=0, help="Scene seed.")] = 0,
 ) -> None:
     """Tables I and II: teaching time, jerk and hand force, KTC against the native teach mode."""
     from hrca.experiments.ktc import teaching_experiment
@@ -520,9 +579,12 @@ def experiment_generalization(
 @app.command()
 def detect(
     backend: Annotated[str, typer.Option(help="Only 'sim' (the MuJoCo twin) so far.")] = "sim",
-    seed: Annotated[int, typer.Option(help="Scene seed (bar placement).")] = 0,
+    seed: Annotated[int, typer.Option(min=0, help="Scene seed (bar placement).")] = 0,
     live: Annotated[bool, typer.Option(help="Track while the worker moves the bar.")] = False,
-    duration: Annotated[float, typer.Option(help="Length of the live run [s].")] = 5.0,
+    duration: Annotated[
+        float,
+        typer.Option(callback=_checked(_duration), help="Length of the live run [s], ≤ 600."),
+    ] = 5.0,
     detector: Annotated[str, typer.Option(help="learned or classical.")] = "learned",
     out: Annotated[Path, typer.Option(help="Folder for the overlay image.")] = Path("out/detect"),
 ) -> None:
@@ -633,7 +695,7 @@ def vision_train(
     init: Annotated[
         Path | None, typer.Option(help="Local weights to start from (e.g. COCO).")
     ] = None,
-    seed: Annotated[int, typer.Option(help="Seed of weights, order and augmentation.")] = 0,
+    seed: Annotated[int, typer.Option(min=0, help="Seed of weights, order and augmentation.")] = 0,
 ) -> None:
     """Train a Mask R-CNN hole detector on labelme folders (from scratch, or from --init)."""
     from dataclasses import replace
@@ -673,7 +735,9 @@ def vision_eval(
     model: Annotated[
         Path | None, typer.Option(help="Checkpoint (default: the shipped light model).")
     ] = None,
-    score: Annotated[float, typer.Option(help="Score threshold.")] = 0.5,
+    score: Annotated[
+        float, typer.Option(callback=_checked(_score), help="Score threshold, in [0, 1].")
+    ] = 0.5,
 ) -> None:
     """Mask AP (pycocotools), recall and precision at IoU 0.5, mask IoU, centre error and
     latency of a detector on labelme folders."""
