@@ -18,8 +18,7 @@ def test_the_skill_file_round_trips(skill, tmp_path):
     hole = Pose([0.5, 0.05, 0.12], quat_exp([0.0, 0.0, 0.2]))
     start = Pose([0.45, 0.0, 0.3], [0.0, 1.0, 0.0, 0.0])
     a, b = skill.plan(start, hole, 0.0035), again.plan(start, hole, 0.0035)
-    # Pose renormalises T_hole_ee's quaternion on load: the plans agree to round-off
-    np.testing.assert_allclose(a.positions, b.positions, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(a.positions, b.positions, rtol=0, atol=1e-12)  # [m]
 
 
 def test_a_broken_skill_file_says_what_is_wrong(tmp_path):
