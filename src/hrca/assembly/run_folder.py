@@ -63,9 +63,14 @@ def run_document(outcome: TaskOutcome, extra: dict[str, Any] | None = None) -> d
 
 
 def write_run(out_dir: Path, outcome: TaskOutcome, extra: dict[str, Any] | None = None) -> None:
-    """Write DIR/run.json and, if the insertion started, DIR/insertion.png."""
-    out_dir.mkdir(parents=True, exist_ok=True)
-    write_json(out_dir / "run.json", run_document(outcome, extra))
+    """Write DIR/run.json and, if the insertion started, DIR/insertion.png.
+
+    Raises
+    ------
+    InvalidInputError, FileWriteError
+        If run.json cannot be written there (see `hrca.jsonfile.atomic_write`).
+    """
+    write_json(out_dir / "run.json", run_document(outcome, extra))  # makes the folder
     if outcome.times.size:
         _plot(out_dir / "insertion.png", outcome)
 
