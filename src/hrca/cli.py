@@ -32,7 +32,7 @@ app = typer.Typer(
 console = Console(markup=False)
 
 
-def _error(error: BaseException | str) -> None:
+def _error(error: BaseException) -> None:
     """Print one red-labelled error line (not wrapped, so that it stays one line)."""
     console.print(Text.assemble(("error:", "red"), " ", str(error)), soft_wrap=True)
 
