@@ -115,8 +115,11 @@ def test_checkpoints_round_trip(tmp_path, light):
 
 def test_broken_checkpoints_are_clear_errors(tmp_path, light):
     path = save_model(tmp_path / "m", light, ModelConfig())
-    with pytest.raises(FileNotFoundError):
+    with pytest.raises(FileNotFoundError, match=r"^no model weights file .*/none\.safetensors$"):
         load_model(tmp_path / "none.safetensors")
+    (tmp_path / "lone.safetensors").write_bytes(path.read_bytes())
+    with pytest.raises(FileNotFoundError, match=r"lone\.safetensors has no sidecar lone\.json"):
+        load_model(tmp_path / "lone.safetensors")
     save_file({"x": torch.zeros(2)}, str(path))
     with pytest.raises(FileFormatError, match="does not fit"):
         load_model(path)
@@ -126,6 +129,14 @@ def test_broken_checkpoints_are_clear_errors(tmp_path, light):
     (tmp_path / "m.json").write_text(json.dumps({"format": "other", "version": 1}))
     with pytest.raises(FileFormatError, match="format 'other'"):
         load_model(path)
+
+
+def test_a_checkpoint_is_never_written_over_a_directory(tmp_path, light):
+    (tmp_path / "m.safetensors").mkdir()
+    with pytest.raises(InvalidInputError, match=r"m\.safetensors is a directory, not a file"):
+        save_model(tmp_path / "m", light, ModelConfig())
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m.safetensors"]
+    assert not list((tmp_path / "m.safetensors").iterdir())
 
 
 def test_local_initial_weights_copy_what_fits(tmp_path, light):
@@ -165,6 +176,24 @@ def test_a_few_training_steps_write_a_checkpoint_that_evaluates(tmp_path, frames
     assert scores.frames == 2
     assert scores.holes >= 1
     assert 0.0 <= scores.recall <= 1.0
+
+
+@pytest.mark.parametrize("score", [-1.0, float("nan"), 5.0, float("inf")])
+def test_a_score_threshold_outside_0_to_1_is_refused(score, frames):
+    with pytest.raises(InvalidInputError) as error:  # before the model is loaded
+        evaluate(SHIPPED_MODEL, [frames], score_threshold=score)
+    assert str(error.value) == f"score_threshold must be a finite number in [0, 1], got {score!r}"
+
+
+def test_frames_without_a_labelled_hole_are_a_clear_error(tmp_path, frames):
+    document = json.loads((frames / "00000.json").read_text())
+    (tmp_path / document["imagePath"]).write_bytes((frames / document["imagePath"]).read_bytes())
+    (tmp_path / "00000.json").write_text(json.dumps(document | {"shapes": []}))
+    with pytest.raises(FileFormatError) as error:
+        evaluate(shipped_model(), [tmp_path], score_threshold=0.5)
+    assert str(error.value) == (
+        f"the 1 labelme frames of {tmp_path} label no hole: recall and mask AP need at least one"
+    )
 
 
 def test_matching_pairs_best_scores_first():
