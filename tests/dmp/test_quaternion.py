@@ -136,3 +136,11 @@ def test_orientation_that_returns_to_its_start_then_moves_does_not_blow_up():
     traj = dmp.rollout(goal=goal, until=3.75)
     assert np.degrees(quat_angle(traj.quaternions[: times.size], quaternions).max()) <= 1.0 + 1e-6
     assert np.degrees(quat_angle(traj.quaternions[-1], goal)) <= 0.01
+
+
+def test_a_file_with_a_non_unit_start_or_goal_is_refused(tmp_path):
+    times, quaternions = turn()
+    document = QuaternionDMP.fit(times, quaternions, n_basis=30).to_dict()
+    document["goal"] = [2.0, 0.0, 0.0, 0.0]
+    with pytest.raises(InvalidInputError, match=r"goal must be a unit quaternion.*norm 2"):
+        QuaternionDMP.from_dict(document)

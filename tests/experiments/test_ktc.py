@@ -133,3 +133,31 @@ def test_the_report_shows_every_cut_off_and_the_sensitivity_rows():
         assert cut_off in text
     assert "| 0.5 | 70 | 15 | ktc |" in text
     assert "| 0.5 | 70 | 15 | native |" in text
+
+
+def test_an_interrupted_demonstration_leaves_the_old_file_as_it_was(ktc_run, tmp_path, monkeypatch):
+    """Ctrl-C half way through `hrca teach --out good.h5`: good.h5 is the old demonstration,
+    what was recorded is beside it, unfinished."""
+    import shutil
+
+    from hrca.sim.operator import SimulatedOperator
+
+    _, good = ktc_run
+    path = tmp_path / "good.h5"
+    shutil.copy(good, path)
+    before = path.read_bytes()
+    update, calls = SimulatedOperator.update, []
+
+    def interrupted(self):
+        calls.append(1)
+        if len(calls) > 200:
+            raise KeyboardInterrupt
+        update(self)
+
+    monkeypatch.setattr(SimulatedOperator, "update", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        teach("ktc", scene_seed=0, person_seed=2, out=path)
+    assert path.read_bytes() == before
+    partial = read_demonstration(path.with_name("good.h5.partial"))
+    assert not partial.complete
+    assert len(partial) > 0

@@ -50,6 +50,11 @@ class Primitive(JsonDocument, Generic[Trajectory]):
         return endpoints
 
     @classmethod
+    def stored_endpoint(cls, name: str, value: Any, size: int | None = None) -> NDArray:
+        """A start or goal (k,) read from a file: finite, of `size` entries if given."""
+        return finite_array(name, value, (size,))
+
+    @classmethod
     def forcing_width(cls, endpoint_size: int) -> int:
         """Columns n of the forcing term for starts and goals of `endpoint_size`."""
         return endpoint_size
@@ -126,8 +131,8 @@ class Primitive(JsonDocument, Generic[Trajectory]):
     def from_dict(cls, document: dict[str, Any]) -> Self:
         """Inverse of `to_dict`; raises InvalidInputError or KeyError on bad content."""
         settings = DMPSettings.from_dict(document["settings"])
-        start = cls.normalize(finite_array("start", document["start"], (None,)))
-        goal = cls.normalize(finite_array("goal", document["goal"], (start.size,)))
+        start = cls.normalize(cls.stored_endpoint("start", document["start"]))
+        goal = cls.normalize(cls.stored_endpoint("goal", document["goal"], start.size))
         shape = (settings.n_basis, cls.forcing_width(start.size))
         weights = finite_array("weights", document["weights"], shape)
         tau = positive_float("tau", document["tau"])

@@ -21,7 +21,7 @@ from hrca.dmp.resampling import resample_quaternions
 from hrca.dmp.settings import settings_from_options
 from hrca.errors import InvalidInputError
 from hrca.geometry import quat_conjugate, quat_continuous, quat_multiply, quat_normalize
-from hrca.validation import finite_array
+from hrca.validation import finite_array, unit_quaternions
 
 #: Gauss-Newton iterations of the fit at most. They end once the largest path error is below
 #: CONVERGED_RAD [rad], or shrinks by less than a factor STALLED in one iteration; the fit
@@ -57,6 +57,12 @@ class QuaternionDMP(Primitive[OrientationTrajectory]):
     def normalize(cls, endpoints: NDArray) -> NDArray:
         """Unit quaternions (..., 4); a zero or misshapen one is an InvalidInputError."""
         return quat_normalize(endpoints)
+
+    @classmethod
+    def stored_endpoint(cls, name: str, value: Any, size: int | None = None) -> NDArray:
+        """A unit quaternion (4,) read from a file; one whose norm is off 1 is refused, not
+        silently normalised (`hrca.validation.unit_quaternions`)."""
+        return unit_quaternions(name, finite_array(name, value, (4,)))
 
     def endpoints(
         self, starts: ArrayLike | None, goals: ArrayLike | None

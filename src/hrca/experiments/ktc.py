@@ -8,6 +8,7 @@ simulated person), not from a person on a real robot.
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
@@ -129,10 +130,11 @@ def teach(
     cell = SimCell.from_seed(scene_seed)
     hole = cell.scene.hole_poses()[cell.scene.target_hole]
     times, positions, forces = [], [], []
-    with (
-        SimRobot(cell) as robot,
-        SimForceTorqueSensor(cell, stream(person_seed, Stream.FT_NOISE)) as sensor,
-    ):
+    with contextlib.ExitStack() as devices:
+        robot = devices.enter_context(SimRobot(cell))
+        sensor = devices.enter_context(
+            SimForceTorqueSensor(cell, stream(person_seed, Stream.FT_NOISE))
+        )
         cell.advance(0.1)
         ktc = AdmittanceController(KTCGains(), SafetyLimits(), robot.period, sensor.T_tool_sensor)
         if controller == "ktc":
@@ -142,13 +144,15 @@ def teach(
             cell, robot.state().tool, hole, stream(person_seed, Stream.PERSON), person
         )
         writer = None
-        if out is not None:
-            writer = open_demonstration(
-                out,
-                "MELFA RV-5AS-D (MuJoCo twin)",
-                sensor,
-                ktc if controller == "ktc" else drive_train,
-                hole,
+        if out is not None:  # closed complete at the end, left unfinished beside on an error
+            writer = devices.enter_context(
+                open_demonstration(
+                    out,
+                    "MELFA RV-5AS-D (MuJoCo twin)",
+                    sensor,
+                    ktc if controller == "ktc" else drive_train,
+                    hole,
+                )
             )
 
         def record(state: RobotState, wrench: Wrench, commanded: Pose, compensated) -> None:
@@ -160,29 +164,26 @@ def teach(
                     state.time, state.tool, state.joints, wrench.as_array(), compensated, commanded
                 )
 
-        try:
-            if controller == "ktc":
+        if controller == "ktc":
 
-                def on_cycle(state, wrench, step) -> bool:
+            def on_cycle(state, wrench, step) -> bool:
+                hand.update()
+                record(state, wrench, step.command, step.wrench)
+                return hand.done
+
+            stop = run_teaching(robot, sensor, ktc, on_cycle, max_duration).stop
+        else:
+            stop = Stop.NONE
+            with BackdriveMode(cell, drive_train):
+                start = cell.time
+                while not hand.done and cell.time - start < max_duration:
                     hand.update()
-                    record(state, wrench, step.command, step.wrench)
-                    return hand.done
-
-                stop = run_teaching(robot, sensor, ktc, on_cycle, max_duration).stop
-            else:
-                stop = Stop.NONE
-                with BackdriveMode(cell, drive_train):
-                    start = cell.time
-                    while not hand.done and cell.time - start < max_duration:
-                        hand.update()
-                        cell.advance(robot.period)
-                        state = robot.state()
-                        record(state, sensor.read(), state.tool, np.zeros(6))
-            hand.release()
-        finally:
-            if writer is not None:
-                writer.event(cell.time, "stop")
-                writer.close()
+                    cell.advance(robot.period)
+                    state = robot.state()
+                    record(state, sensor.read(), state.tool, np.zeros(6))
+        hand.release()
+        if writer is not None:
+            writer.event(cell.time, "stop")
     moving = _first_motion(np.array(positions))
     return DemonstrationRun(
         controller,
