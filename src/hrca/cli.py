@@ -514,11 +514,12 @@ def experiment_ktc(
     for column in ("measure", "KTC", "native"):
         table.add_column(column, justify="right")
     for key in ("time_s", "jerk_norm", "jerk_norm_raw", "max_jerk", "peak_force_n"):
-        ktc, native = results["ktc"][key], results["native"][key]
         table.add_row(
             key,
-            f"{ktc['mean']:.2f} ± {ktc['std']:.2f}",
-            f"{native['mean']:.2f} ± {native['std']:.2f}",
+            *(
+                "—" if (s := results[c][key]) is None else f"{s['mean']:.2f} ± {s['std']:.2f}"
+                for c in ("ktc", "native")
+            ),
         )
     table.add_row(
         "inserted",
@@ -526,6 +527,7 @@ def experiment_ktc(
         f"{results['native']['success']}/{demos}",
     )
     console.print(table)
+    console.print("Measures over the demonstrations that ended inserted.")
     console.print(f"Written to {out}/results.json, report.md and ktc_forces.png")
 
 

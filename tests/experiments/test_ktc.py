@@ -111,28 +111,37 @@ def test_a_model_choice_sets_the_caps_and_the_friction():
     assert choice.drive_train().armature == pytest.approx(NATIVE_TEACH.armature, rel=1e-12)
 
 
-def test_the_comparison_applies_the_choice_to_both_arms():
-    """One person, 70 N cap, half the friction, 15 s per demonstration: the hand never
-    pushes past its cap in either arm, and each arm's figures are reported."""
-    results = compare(1, choice=ModelChoice(friction_scale=0.5, max_force=70.0), max_duration=15.0)
-    for controller in ("ktc", "native"):
-        assert results[controller]["peak_force_n"]["mean"] <= 70.0 + 1e-9
-        assert len(results[controller]["time_s"]["values"]) == 1
-        assert {"jerk_norm_raw", "jerk_norm_3hz", "jerk_norm_6hz", "jerk_norm_12hz"} <= set(
-            results[controller]
-        )
-    assert results["ktc"]["success"] == 1
+def test_the_native_arm_pushes_up_to_the_chosen_cap_and_no_further():
+    choice = ModelChoice(friction_scale=1.5, max_force=70.0)
+    run = teach("native", 0, 100, None, 3.0, choice.person(), choice.drive_train())
+    peak = np.linalg.norm(run.hand_forces, axis=1).max()
+    assert 60.0 < peak <= 70.0 + 1e-9  # the drive train needs more than 50 N
+
+
+def test_the_comparison_reports_inserted_demonstrations_only():
+    """15 s per demonstration: the KTC arm inserts, the native arm does not get that far, and
+    its measures are left empty rather than averaged over runs cut short."""
+    results = compare(1, max_duration=15.0)
+    assert results["ktc"]["inserted"] == [True]
+    assert results["native"]["inserted"] == [False]
+    assert results["native"]["time_s"] is None
+    assert len(results["ktc"]["time_s"]["values"]) == 1
+    assert {"jerk_norm_raw", "jerk_norm_3hz", "jerk_norm_6hz", "jerk_norm_12hz"} <= set(
+        results["ktc"]
+    )
 
 
 def test_the_report_shows_every_cut_off_and_the_sensitivity_rows():
     statistic = {"mean": 1.0, "std": 0.1, "values": [1.0]}
     arm = {key: statistic for key in measures(noisy_reach_run())} | {"success": 1}
-    row = {"friction_scale": 0.5, "max_force": 70.0, "max_torque": 15.0, "ktc": arm, "native": arm}
+    none_inserted = dict.fromkeys(arm, None) | {"success": 0}
+    row = {"friction_scale": 0.5, "max_force": 70.0, "max_torque": 15.0}
+    row |= {"ktc": arm, "native": none_inserted}
     text = report({"demos": 1, "ktc": arm, "native": arm, "sensitivity": [row]})
     for cut_off in ("| none |", "| 3 Hz |", "| 6 Hz |", "| 12 Hz |"):
         assert cut_off in text
-    assert "| 0.5 | 70 | 15 | ktc |" in text
-    assert "| 0.5 | 70 | 15 | native |" in text
+    assert "| 0.5 | 70 | 15 | ktc | 1.0 ± 0.1 |" in text
+    assert "| 0.5 | 70 | 15 | native | — | — | — | — | 0/1 |" in text
 
 
 def test_an_interrupted_demonstration_leaves_the_old_file_as_it_was(ktc_run, tmp_path, monkeypatch):

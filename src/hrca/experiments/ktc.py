@@ -280,13 +280,14 @@ def compare(
 ) -> dict[str, dict]:
     """`n_demos` people (person seeds 100, 101, ...) each teach the scene's target hole once
     with each controller; for every person both demonstrations share the person and the
-    sensor's draws. Returns per controller each measure's statistics (values in the order
-    of the people), the insertions and the safety stops;
+    sensor's draws. Returns per controller each measure's statistics over the demonstrations
+    that ended inserted (None if none did; values in the order of those people), the count
+    and the per-person flags of the insertions, and the safety stops;
     demonstrations (each up to `max_duration` [s]) are written to DIR/<controller>_<i>.h5 if
     `out_dir` is given."""
     results: dict[str, dict] = {}
     for controller in CONTROLLERS:
-        rows, inserted, stops = [], 0, []
+        rows, inserted, stops = [], [], []
         for i in range(n_demos):
             out = None if out_dir is None else out_dir / f"{controller}_{i}.h5"
             run = teach(
@@ -299,13 +300,15 @@ def compare(
                 choice.drive_train(),
             )
             rows.append(measures(run))
-            inserted += run.inserted
+            inserted.append(run.inserted)
             stops.append(run.stop)
             if progress is not None:
                 progress(controller, i)
-        results[controller] = {key: vars(Statistic.of([r[key] for r in rows])) for key in rows[0]}
-        results[controller]["success"] = inserted
-        results[controller]["stops"] = stops
+        done = [row for row, ok in zip(rows, inserted, strict=True) if ok]
+        results[controller] = {
+            key: vars(Statistic.of([row[key] for row in done])) if done else None for key in rows[0]
+        }
+        results[controller] |= {"success": sum(inserted), "inserted": inserted, "stops": stops}
     return results
 
 
@@ -358,7 +361,9 @@ _SENSITIVITY_COLUMNS = (
 )
 
 
-def _pm(statistic: dict[str, Any], digits: int = 2) -> str:
+def _pm(statistic: dict[str, Any] | None, digits: int = 2) -> str:
+    if statistic is None:
+        return "—"
     return f"{statistic['mean']:.{digits}f} ± {statistic['std']:.{digits}f}"
 
 
@@ -375,7 +380,8 @@ def report(results: dict[str, Any]) -> str:
         "(hrca.control.native_teach), the F/T sensor and the person, not from a person on a "
         "real robot. Jerk: finite differences of the tool trajectory taken three times, "
         f"after a {JERK_CUTOFF_HZ:g} Hz zero-phase low-pass unless said otherwise; jerk norm = "
-        "RMS of its magnitude [m/s³] (the paper's unit and filter are not stated).",
+        "RMS of its magnitude [m/s³] (the paper's unit and filter are not stated). Measures "
+        "are over the demonstrations that ended with the bolt inserted (within 60 s).",
         "",
         "| measure | KTC (hrca) | native (hrca) | KTC (paper) | native (paper) |",
         "|---|---:|---:|---:|---:|",
