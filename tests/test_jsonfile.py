@@ -7,7 +7,7 @@ import stat
 import pytest
 
 from hrca.errors import FileFormatError, FileWriteError, InvalidInputError
-from hrca.jsonfile import read_json, refuse_same_file, write_json
+from hrca.jsonfile import read_json, write_json
 
 
 def test_round_trip_and_header(tmp_path):
@@ -105,14 +105,3 @@ def test_write_errors_name_the_target_never_the_temporary(tmp_path, monkeypatch)
     assert error.value.errno == 21
     assert ".tmp" not in str(error.value)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["file"]
-
-
-def test_refuse_same_file_sees_through_other_names(tmp_path):
-    source = tmp_path / "demo.h5"
-    source.write_bytes(b"demonstration")
-    (tmp_path / "alias.h5").hardlink_to(source)
-    for name in ("demo.h5", "./demo.h5", "alias.h5"):
-        with pytest.raises(InvalidInputError, match=r"is the demonstration .*demo\.h5 itself"):
-            refuse_same_file(tmp_path / name, source, "the demonstration")
-    refuse_same_file(tmp_path / "skill.json", source, "the demonstration")  # no such file yet
-    assert source.read_bytes() == b"demonstration"

@@ -212,7 +212,7 @@ def learn(
 ) -> None:
     """Learn the insertion skill (pose DMP in the hole's frame) from one demonstration."""
     from hrca.assembly.skill import Skill
-    from hrca.jsonfile import refuse_same_file
+    from hrca.files import refuse_same_file
     from hrca.recording import read_demonstration
 
     with _clean_errors():

@@ -39,8 +39,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from hrca.errors import FileFormatError, HrcaError, InvalidInputError
+from hrca.files import make_folder, replace_file, writable_target, write_error
 from hrca.geometry import Pose
-from hrca.jsonfile import make_folder, replace_file, writable_target, write_error
 from hrca.validation import finite_array, unit_quaternions
 
 log = logging.getLogger(__name__)

@@ -20,8 +20,9 @@ from numpy.typing import NDArray
 
 from hrca.dmp import PoseDMP
 from hrca.errors import InvalidInputError
+from hrca.files import refuse_same_file
 from hrca.geometry import Pose, quat_multiply
-from hrca.jsonfile import JsonDocument, refuse_same_file
+from hrca.jsonfile import JsonDocument
 from hrca.recording import Demonstration
 from hrca.validation import unit_quaternions
 

@@ -40,7 +40,8 @@ from torchvision.ops import FeaturePyramidNetwork, MultiScaleRoIAlign
 from torchvision.ops.feature_pyramid_network import LastLevelMaxPool
 
 from hrca.errors import FileFormatError, InvalidInputError
-from hrca.jsonfile import atomic_write, read_json, write_error, write_json
+from hrca.files import atomic_write, write_error
+from hrca.jsonfile import read_json, write_json
 
 log = logging.getLogger(__name__)
 
