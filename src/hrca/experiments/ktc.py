@@ -325,17 +325,25 @@ def teaching_experiment(
     comparison (DIR/<controller>_<i>.h5), DIR/results.json, DIR/report.md and
     DIR/ktc_forces.png; returns the results."""
     out_dir.mkdir(parents=True, exist_ok=True)
+    nominal = compare(n_demos, scene_seed, ModelChoice(), out_dir, progress)
     results: dict[str, Any] = {
         "format": "hrca.experiment.ktc",
         "version": 2,
         "demos": n_demos,
         "scene_seed": scene_seed,
         "person": asdict(PERSON),
-        **compare(n_demos, scene_seed, ModelChoice(), out_dir, progress),
+        **nominal,
     }
-    if sensitivity:
+    if sensitivity:  # the nominal row is the comparison above (the runs are deterministic)
         results["sensitivity"] = [
-            {**vars(choice), **compare(n_demos, scene_seed, choice, None, progress)}
+            {
+                **vars(choice),
+                **(
+                    nominal
+                    if choice == ModelChoice()
+                    else compare(n_demos, scene_seed, choice, None, progress)
+                ),
+            }
             for choice in SENSITIVITY
         ]
     write_json(out_dir / "results.json", results)
