@@ -18,8 +18,8 @@ from rich.console import Console
 from rich.table import Table
 
 from hrca.control.motion import straight_line
+from hrca.devices import RobotMode
 from hrca.geometry import Pose
-from hrca.hardware.interfaces import RobotMode
 from hrca.sim.camera import SimRGBDCamera
 from hrca.sim.cell import SimCell
 from hrca.sim.robot import SimRobot

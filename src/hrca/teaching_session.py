@@ -12,9 +12,9 @@ import numpy as np
 from hrca.control.admittance import AdmittanceController, KTCStep, Stop
 from hrca.control.native_teach import NativeTeachModel
 from hrca.control.teaching import TeachingOutcome, run_teaching
+from hrca.devices import ForceTorqueSensor, Robot, RobotState, StepSignal, Wrench
 from hrca.errors import HrcaError
 from hrca.geometry import Pose
-from hrca.hardware.interfaces import ForceTorqueSensor, Robot, RobotState, StepSignal, Wrench
 from hrca.recording import DemonstrationWriter
 
 

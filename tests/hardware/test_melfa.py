@@ -9,9 +9,9 @@ import pytest
 from hardware_fakes import FakeMelfa, melfa_robot, wait_for
 from scipy.spatial.transform import Rotation
 
+from hrca.devices import RobotMode
 from hrca.errors import DeviceError, InvalidInputError, UnreachablePoseError
 from hrca.geometry import Pose, quat_angle
-from hrca.hardware.interfaces import RobotMode
 from hrca.hardware.melfa import (
     ControllerType,
     MelfaRobot,

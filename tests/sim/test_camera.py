@@ -12,15 +12,13 @@ from PIL import Image
 from typer.testing import CliRunner
 
 from hrca.cli import app
+from hrca.devices import CameraIntrinsics
 from hrca.errors import InvalidInputError
-from hrca.hardware.interfaces import CameraIntrinsics
 from hrca.sim.camera import (
     D435_NOISE,
     DepthNoise,
     SimRGBDCamera,
     camera_intrinsics,
-    deproject,
-    project,
     semantic_labels,
 )
 from hrca.sim.cell import SimCell
@@ -71,7 +69,7 @@ def top(cell, camera, frame):
     bar_labels = [n for n in camera.labels.names if n == "bar" or n.startswith("hole")]
     seen = np.isin(frame.extras["segmentation"], camera.labels.geoms(*bar_labels))
     rows, cols = np.nonzero(inside & seen)
-    p_camera = deproject(frame.extras["depth_true"], k)[rows, cols]
+    p_camera = k.deproject_image(frame.extras["depth_true"])[rows, cols]
     return rows, cols, T_bar_camera.transform(p_camera)
 
 
@@ -152,7 +150,7 @@ def test_bar_top_pixels_lie_inside_the_outline_and_outside_the_holes(cell, camer
     bar = cell.scene.bar
     labels = [n for n in camera.labels.names if n == "bar" or n.startswith("hole")]
     rows, cols = np.nonzero(np.isin(frame.extras["segmentation"], camera.labels.geoms(*labels)))
-    p_camera = deproject(frame.extras["depth_true"], frame.intrinsics)[rows, cols]
+    p_camera = frame.intrinsics.deproject_image(frame.extras["depth_true"])[rows, cols]
     p_bar = (cell.scene.T_base_bar.inverse() @ frame.T_base_camera).transform(p_camera)
     on_top = p_bar[np.abs(p_bar[:, 2]) < 0.2 * MM]
     assert len(on_top) > 3000
@@ -171,7 +169,7 @@ def test_hole_centres_project_into_their_rings(cell, frame):
     model = cell.model
     T_camera_base = frame.T_base_camera.inverse()
     T_bar_camera = cell.scene.T_base_bar.inverse() @ frame.T_base_camera
-    points = deproject(frame.extras["depth_true"], frame.intrinsics)
+    points = frame.intrinsics.deproject_image(frame.extras["depth_true"])
     z_bar = T_bar_camera.transform(points)[..., 2]
     for i, T_base_hole in enumerate(cell.scene.hole_poses()):
         ring = [g for g in range(model.ngeom) if model.geom(g).name.startswith(f"hole{i}_ring")]
@@ -179,7 +177,7 @@ def test_hole_centres_project_into_their_rings(cell, frame):
             np.isin(frame.extras["segmentation"], ring) & (np.abs(z_bar) < 0.2 * MM)
         )
         assert rows.size > 100
-        u, v = project(T_camera_base.transform(T_base_hole.position), frame.intrinsics)
+        u, v = frame.intrinsics.project(T_camera_base.transform(T_base_hole.position))
         assert np.hypot(u - cols.mean(), v - rows.mean()) < 1.0  # [px]
         assert z_bar[round(v), round(u)] < -1 * MM  # inside the hole, below the top face
 

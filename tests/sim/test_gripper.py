@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 
 from hrca.control.motion import move_to, straight_line
+from hrca.devices import RobotMode
 from hrca.errors import DeviceError
 from hrca.geometry import cross, quat_rotate
-from hrca.hardware.interfaces import RobotMode
 from hrca.sim.cell import SimCell
 from hrca.sim.ft_sensor import ForceTorqueModel, SimForceTorqueSensor
 from hrca.sim.gripper import SimGripper

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from hrca.control.motion import move_to, straight_line
+from hrca.devices import RobotMode
 from hrca.geometry import Pose
-from hrca.hardware.interfaces import RobotMode
 from hrca.sim.cell import SimCell
 from hrca.sim.robot import SimRobot
 

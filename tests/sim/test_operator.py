@@ -5,9 +5,9 @@ running ahead) when the robot resists."""
 import numpy as np
 import pytest
 
+from hrca.devices import RobotMode
 from hrca.errors import InvalidInputError
 from hrca.geometry import Pose, quat_exp, quat_multiply
-from hrca.hardware.interfaces import RobotMode
 from hrca.sim.backdrive import BackdriveMode
 from hrca.sim.cell import SimCell
 from hrca.sim.operator import OperatorParams, SimulatedOperator

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from hrca.control.motion import move_to
+from hrca.devices import RobotMode
 from hrca.errors import InvalidInputError, UnreachablePoseError
 from hrca.geometry import Pose, quat_exp, quat_multiply
-from hrca.hardware.interfaces import RobotMode
 from hrca.sim.arm import FOREARM, JOINT_LIMITS, UPPER_ARM
 
 DOWN = np.array([0.0, 1.0, 0.0, 0.0])

@@ -7,9 +7,9 @@ import mujoco
 import numpy as np
 import pytest
 
+from hrca.devices import CameraIntrinsics
 from hrca.errors import InvalidInputError
 from hrca.geometry import Pose, quat_angle, quat_exp
-from hrca.hardware.interfaces import CameraIntrinsics
 from hrca.sim.camera import SimRGBDCamera
 from hrca.sim.cell import SimCell
 from hrca.sim.model import BOARD_NAME, BoardPlate, cell_xml, paint_board

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from hrca.devices import CameraIntrinsics
 from hrca.errors import FileFormatError, InvalidInputError
 from hrca.geometry import Pose
-from hrca.hardware.interfaces import CameraIntrinsics
 from hrca.vision.dataset import (
     Augment,
     HoleDataset,

@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
+from hrca.devices import CameraIntrinsics
 from hrca.errors import InvalidInputError
 from hrca.geometry import Pose, quat_exp
-from hrca.hardware.interfaces import CameraIntrinsics
-from hrca.sim.camera import D435_NOISE, SimRGBDCamera, deproject
+from hrca.sim.camera import D435_NOISE, SimRGBDCamera
 from hrca.sim.cell import SimCell
 from hrca.sim.scene import BarGeometry, PlacementRanges
 from hrca.vision.localize import (
@@ -196,7 +196,7 @@ def ground_truth_masks(frame, labels, cell):
     on the ground-truth top face bound openings; each opening is the hole whose ring pixels
     it holds (the top face's fill boxes are coplanar with the rings, so labels alone mix)."""
     seg = labels.image(frame.extras["segmentation"])
-    p_camera = deproject(frame.extras["depth_true"], frame.intrinsics)
+    p_camera = frame.intrinsics.deproject_image(frame.extras["depth_true"])
     z_bar = (cell.scene.T_base_bar.inverse() @ frame.T_base_camera).transform(p_camera)[..., 2]
     holes = [f"hole{i}" for i in range(cell.scene.bar.n_holes)]
     bar = np.isin(seg, [labels.id(name) for name in ("bar", *holes)])

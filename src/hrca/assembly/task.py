@@ -29,9 +29,7 @@ from numpy.typing import NDArray
 from hrca.assembly.skill import Skill
 from hrca.control.admittance import SafetyLimits
 from hrca.control.motion import straight_line
-from hrca.errors import HrcaError, UnreachablePoseError
-from hrca.geometry import Pose, quat_rotate
-from hrca.hardware.interfaces import (
+from hrca.devices import (
     ForceTorqueSensor,
     Gripper,
     RGBDCamera,
@@ -40,6 +38,8 @@ from hrca.hardware.interfaces import (
     RobotMode,
     StepSignal,
 )
+from hrca.errors import HrcaError, UnreachablePoseError
+from hrca.geometry import Pose, quat_rotate
 from hrca.vision.localize import HoleDetections
 
 log = logging.getLogger(__name__)

@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from hrca.devices import Robot, RobotState
 from hrca.dmp.synthetic import smoothstep
 from hrca.geometry import Pose, quat_slerp
-from hrca.hardware.interfaces import Robot, RobotState
 from hrca.validation import positive_float
 
 

@@ -6,7 +6,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from hrca.control.admittance import AdmittanceController, KTCStep, Stop
-from hrca.hardware.interfaces import ForceTorqueSensor, Robot, RobotState, Wrench
+from hrca.devices import ForceTorqueSensor, Robot, RobotState, Wrench
 
 #: Called every cycle with what was measured and what the controller decided; returns True to
 #: end the teaching (e.g. the step signal was pressed).

@@ -23,9 +23,9 @@ from hrca.control.gravity import estimate_tool_load
 from hrca.control.motion import move_to
 from hrca.control.native_teach import NATIVE_TEACH, NativeTeachModel
 from hrca.control.teaching import run_teaching
+from hrca.devices import RobotState, Wrench
 from hrca.errors import InvalidInputError
 from hrca.geometry import Pose, quat_exp, quat_multiply
-from hrca.hardware.interfaces import RobotState, Wrench
 from hrca.jsonfile import write_json
 from hrca.randomness import Stream, stream
 from hrca.sim.backdrive import BackdriveMode

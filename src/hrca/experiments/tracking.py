@@ -11,8 +11,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hrca.assembly.task import Detector
+from hrca.devices import RGBDFrame
 from hrca.geometry import Pose, quat_exp, quat_multiply
-from hrca.hardware.interfaces import RGBDFrame
 from hrca.sim.camera import SimRGBDCamera
 from hrca.sim.carry import hole_poses_now, move_bar
 from hrca.sim.cell import SimCell

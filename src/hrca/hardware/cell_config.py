@@ -31,11 +31,11 @@ from hrca.control.admittance import (
     SafetyLimits,
     ToolLoad,
 )
+from hrca.devices import Clock
 from hrca.errors import FileFormatError, HrcaError, InvalidInputError
 from hrca.geometry import Pose
 from hrca.hardware.clock import WallClock
 from hrca.hardware.controller_ft import MelfaPrintSource
-from hrca.hardware.interfaces import Clock
 from hrca.hardware.melfa import ControllerType, MelfaRobot
 from hrca.hardware.melfa_hand import HandSignals, MelfaGripper
 from hrca.hardware.netft import RDT_PORT, NetFTSensor

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from hrca.devices import Clock
 from hrca.errors import HrcaError
 from hrca.hardware.cell_config import (
     CellConfig,
@@ -24,7 +25,6 @@ from hrca.hardware.cell_config import (
     build_sensor,
 )
 from hrca.hardware.clock import WallClock
-from hrca.hardware.interfaces import Clock
 from hrca.hardware.melfa import quaternion_to_abc
 
 

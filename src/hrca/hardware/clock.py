@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import time
 
-from hrca.hardware.interfaces import Clock
+from hrca.devices import Clock
 
 
 class WallClock(Clock):

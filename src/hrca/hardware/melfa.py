@@ -41,10 +41,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from hrca.devices import Clock, Robot, RobotMode, RobotState
 from hrca.errors import DeviceError, InvalidInputError, UnreachablePoseError
 from hrca.geometry import Pose, quat_angle, quat_multiply
 from hrca.hardware.clock import WallClock
-from hrca.hardware.interfaces import Clock, Robot, RobotMode, RobotState
 from hrca.hardware.mxt import (
     MXT_PORT,
     Command,

@@ -14,9 +14,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from hrca.devices import Clock, Gripper
 from hrca.errors import DeviceError, InvalidInputError
 from hrca.geometry import Pose
-from hrca.hardware.interfaces import Clock, Gripper
 from hrca.hardware.melfa import IoReading, IoRequest, MelfaRobot
 from hrca.hardware.mxt import IoType
 from hrca.validation import positive_float

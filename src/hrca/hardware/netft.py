@@ -19,9 +19,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from hrca.devices import Clock
 from hrca.errors import DeviceError
 from hrca.geometry import Pose
-from hrca.hardware.interfaces import Clock
 from hrca.hardware.wrench_stream import StreamedForceTorqueSensor, WrenchSample
 from hrca.validation import positive_float
 

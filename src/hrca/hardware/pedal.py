@@ -21,9 +21,9 @@ from collections.abc import Iterable, Iterator
 from types import ModuleType
 from typing import Any
 
+from hrca.devices import Clock, StepEvent, StepSignal
 from hrca.errors import DeviceError, InvalidInputError
 from hrca.hardware.clock import WallClock
-from hrca.hardware.interfaces import Clock, StepEvent, StepSignal
 from hrca.validation import positive_float
 
 logger = logging.getLogger(__name__)

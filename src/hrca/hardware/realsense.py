@@ -24,10 +24,10 @@ from typing import Any
 
 import numpy as np
 
+from hrca.devices import CameraIntrinsics, Clock, RGBDCamera, RGBDFrame
 from hrca.errors import DeviceError
 from hrca.geometry import Pose
 from hrca.hardware.clock import WallClock
-from hrca.hardware.interfaces import CameraIntrinsics, Clock, RGBDCamera, RGBDFrame
 from hrca.validation import positive_float
 
 logger = logging.getLogger(__name__)

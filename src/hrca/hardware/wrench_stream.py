@@ -18,10 +18,10 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from hrca.devices import Clock, ForceTorqueSensor, Wrench
 from hrca.errors import DeviceError, InvalidInputError
 from hrca.geometry import Pose
 from hrca.hardware.clock import WallClock
-from hrca.hardware.interfaces import Clock, ForceTorqueSensor, Wrench
 from hrca.validation import positive_float
 
 logger = logging.getLogger(__name__)

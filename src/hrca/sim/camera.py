@@ -43,9 +43,9 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from hrca.devices import CameraIntrinsics, RGBDCamera, RGBDFrame
 from hrca.errors import DeviceError, InvalidInputError
 from hrca.geometry import Pose
-from hrca.hardware.interfaces import CameraIntrinsics, RGBDCamera, RGBDFrame
 from hrca.sim.cell import SimCell
 from hrca.sim.gl import load_triton_first
 from hrca.sim.model import IMAGE_HEIGHT, IMAGE_WIDTH
@@ -237,9 +237,11 @@ def _slopes(z: NDArray) -> tuple[NDArray, NDArray]:
 
 @functools.lru_cache(maxsize=4)
 def _ray_grid(intrinsics: CameraIntrinsics, shape: tuple[int, int]) -> tuple[NDArray, ...]:
-    """a (1, W), b (H, 1) and |q|² = a² + b² + 1 (H, W) of the view rays q = (a, b, 1)."""
-    a = ((np.arange(shape[1], dtype=np.float32) - intrinsics.cx) / intrinsics.fx)[None, :]
-    b = ((np.arange(shape[0], dtype=np.float32) - intrinsics.cy) / intrinsics.fy)[:, None]
+    """a, b and |q|² = a² + b² + 1 (H, W) float32 of the view rays q = (a, b, 1) of every
+    pixel (`CameraIntrinsics.rays`)."""
+    rows, cols = np.mgrid[0 : shape[0], 0 : shape[1]]
+    rays = intrinsics.rays(cols, rows).astype(np.float32)
+    a, b = rays[..., 0], rays[..., 1]
     ray2 = a * a + b * b + np.float32(1.0)
     for array in (a, b, ray2):
         array.setflags(write=False)
@@ -355,26 +357,6 @@ def _camera_id(model: mujoco.MjModel, camera: str) -> int:
         cameras = [model.camera(i).name for i in range(model.ncam)]
         raise InvalidInputError(f"no camera {camera!r} in the model; it has {cameras}")
     return cam
-
-
-def deproject(depth: NDArray, intrinsics: CameraIntrinsics) -> NDArray:
-    """Points (H, W, 3) [m] in the optical frame of depth (H, W) [m] (0 stays at the origin)."""
-    depth = np.asarray(depth, dtype=np.float64)
-    u = (np.arange(depth.shape[1]) - intrinsics.cx) / intrinsics.fx
-    v = (np.arange(depth.shape[0]) - intrinsics.cy) / intrinsics.fy
-    return np.stack((depth * u[None, :], depth * v[:, None], depth), axis=-1)
-
-
-def project(p_camera: NDArray, intrinsics: CameraIntrinsics) -> NDArray:
-    """Pixel coordinates (..., 2) (u, v) of points (..., 3) [m] in the optical frame."""
-    p = np.asarray(p_camera, dtype=np.float64)
-    return np.stack(
-        (
-            intrinsics.fx * p[..., 0] / p[..., 2] + intrinsics.cx,
-            intrinsics.fy * p[..., 1] / p[..., 2] + intrinsics.cy,
-        ),
-        axis=-1,
-    )
 
 
 def _free_renderer(gl: mujoco.GLContext | None, context: mujoco.MjrContext | None) -> None:

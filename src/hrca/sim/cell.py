@@ -2,7 +2,7 @@
 
 `SimCell` owns the model and the simulation state and advances them; the devices
 (`SimRobot`, `SimForceTorqueSensor`, `SimRGBDCamera`, `SimStepSignal`) implement the
-interfaces of `hrca.hardware.interfaces` on top of it. Control code that commands the robot
+interfaces of `hrca.devices` on top of it. Control code that commands the robot
 drives simulated time: every `Robot.command` runs the physics for one control period.
 """
 
@@ -14,8 +14,8 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from hrca.devices import Clock
 from hrca.geometry import Pose, cross, quat_rotate
-from hrca.hardware.interfaces import Clock
 from hrca.sim.arm import JOINT_NAMES, READY, ToolGeometry
 from hrca.sim.ik import InverseKinematics
 from hrca.sim.model import BoardPlate, cell_xml

@@ -15,9 +15,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hrca.devices import ForceTorqueSensor, Wrench
 from hrca.errors import DeviceError, InvalidInputError
 from hrca.geometry import Pose
-from hrca.hardware.interfaces import ForceTorqueSensor, Wrench
 from hrca.sim.cell import SimCell
 
 

@@ -12,9 +12,9 @@ import math
 
 import numpy as np
 
+from hrca.devices import Gripper
 from hrca.errors import DeviceError
 from hrca.geometry import Pose
-from hrca.hardware.interfaces import Gripper
 from hrca.sim.robot import SimRobot
 from hrca.validation import positive_float
 

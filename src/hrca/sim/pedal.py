@@ -5,7 +5,7 @@ from __future__ import annotations
 import bisect
 from collections import deque
 
-from hrca.hardware.interfaces import StepEvent, StepSignal
+from hrca.devices import StepEvent, StepSignal
 from hrca.sim.cell import SimCell
 from hrca.validation import positive_float
 

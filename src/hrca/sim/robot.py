@@ -7,9 +7,9 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from hrca.devices import Robot, RobotMode, RobotState
 from hrca.errors import InvalidInputError, UnreachablePoseError
 from hrca.geometry import Pose
-from hrca.hardware.interfaces import Robot, RobotMode, RobotState
 from hrca.sim.arm import JOINT_NAMES, SERVO_KP, SERVO_KV
 from hrca.sim.cell import SimCell
 from hrca.validation import finite_array

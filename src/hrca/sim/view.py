@@ -48,8 +48,8 @@ from typing import Any
 import numpy as np
 from PIL import Image
 
+from hrca.devices import RGBDFrame
 from hrca.errors import InvalidInputError
-from hrca.hardware.interfaces import RGBDFrame
 from hrca.jsonfile import write_json
 from hrca.randomness import Stream, stream
 from hrca.sim.camera import D435_NOISE, DEPTH_UNIT, DepthNoise, SemanticLabels, SimRGBDCamera

@@ -26,9 +26,9 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from hrca.devices import CameraIntrinsics
 from hrca.errors import InvalidInputError
 from hrca.geometry import Pose, quat_angle, quat_from_matrix
-from hrca.hardware.interfaces import CameraIntrinsics
 
 
 @dataclass(frozen=True)

@@ -30,8 +30,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
 
+from hrca.devices import RGBDFrame
 from hrca.errors import InvalidInputError
-from hrca.hardware.interfaces import RGBDFrame
 from hrca.vision.localize import BarPrior, HoleDetections, LocalizeSettings, localize_holes
 
 

@@ -52,9 +52,9 @@ import torch
 from numpy.typing import NDArray
 from PIL import Image
 
+from hrca.devices import CameraIntrinsics, RGBDFrame
 from hrca.errors import FileFormatError, InvalidInputError, UnreachablePoseError
 from hrca.geometry import Pose, quat_exp, quat_multiply
-from hrca.hardware.interfaces import CameraIntrinsics, RGBDFrame
 from hrca.jsonfile import write_json
 from hrca.sim.arm import READY
 from hrca.sim.camera import D435_NOISE, SimRGBDCamera
@@ -275,12 +275,12 @@ class ProjectedRim:
 
     def plane_depth(self, u: NDArray, v: NDArray) -> NDArray:
         """Depth [m] of the opening's plane seen at pixels (u, v) (inf where parallel)."""
-        k = self.intrinsics
-        n = self.normal_camera
-        denominator = n[0] * (u - k.cx) / k.fx + n[1] * (v - k.cy) / k.fy + n[2]
+        denominator = self.intrinsics.rays(u, v) @ self.normal_camera
         with np.errstate(divide="ignore"):
             return np.where(
-                np.abs(denominator) > 1e-12, np.dot(n, self.centre_camera) / denominator, np.inf
+                np.abs(denominator) > 1e-12,
+                np.dot(self.normal_camera, self.centre_camera) / denominator,
+                np.inf,
             )
 
 
@@ -292,9 +292,8 @@ def hole_rim(T_camera_hole: Pose, radius: float, intrinsics: CameraIntrinsics) -
         (radius * np.cos(angles), radius * np.sin(angles), np.zeros_like(angles))
     )
     p = T_camera_hole.transform(circle)
-    z = np.maximum(p[:, 2], 1e-6)
-    k = intrinsics
-    polygon = np.column_stack((k.fx * p[:, 0] / z + k.cx, k.fy * p[:, 1] / z + k.cy))
+    p[:, 2] = np.maximum(p[:, 2], 1e-6)
+    polygon = intrinsics.project(p)
     normal = T_camera_hole.rotation_matrix[:, 2]
     return ProjectedRim(polygon, T_camera_hole.position.copy(), normal, intrinsics)
 

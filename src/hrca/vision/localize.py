@@ -51,9 +51,9 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from hrca.devices import CameraIntrinsics
 from hrca.errors import InvalidInputError
 from hrca.geometry import Pose, quat_from_matrix
-from hrca.hardware.interfaces import CameraIntrinsics
 
 #: Sectors of the ring around a mask for the plane hypotheses.
 _SECTORS = 12
@@ -280,22 +280,6 @@ def _check_mask(mask: object, shape: tuple[int, int]) -> NDArray:
     return mask
 
 
-def pixel_rays(u: NDArray, v: NDArray, intrinsics: CameraIntrinsics) -> NDArray:
-    """View rays (N, 3) (x, y, 1) in the optical frame through pixel coordinates u, v (N,)
-    [px] (undistorted with the intrinsics' (k1, k2, p1, p2, k3) when any is non-zero)."""
-    u = np.asarray(u, dtype=np.float64).ravel()
-    v = np.asarray(v, dtype=np.float64).ravel()
-    if any(intrinsics.distortion):
-        pixels = np.column_stack((u, v)).reshape(-1, 1, 2)
-        xy = cv2.undistortPoints(
-            pixels, intrinsics.matrix(), np.asarray(intrinsics.distortion, dtype=np.float64)
-        ).reshape(-1, 2)
-        return np.column_stack((xy, np.ones(len(u))))
-    return np.column_stack(
-        ((u - intrinsics.cx) / intrinsics.fx, (v - intrinsics.cy) / intrinsics.fy, np.ones(len(u)))
-    )
-
-
 def fit_circle_taubin(points: NDArray) -> tuple[NDArray, float]:
     """Algebraic circle fit with Taubin's normalisation.
 
@@ -473,7 +457,7 @@ def _localize(
             f"< {settings.min_ring_points})"
         )
     u, v = ring_cols + c0, ring_rows + r0
-    points = pixel_rays(u, v, intrinsics) * z[ring_rows, ring_cols][:, None]
+    points = intrinsics.rays(u, v) * z[ring_rows, ring_cols][:, None]
     angles = np.arctan2(v - rows.mean(), u - cols.mean())
     plane = _fit_plane(points, angles, settings.plane_threshold)
     if plane is None or plane.fraction < settings.min_inlier_fraction:
@@ -483,7 +467,7 @@ def _localize(
         inside = window & (z > 0.0)
         if np.count_nonzero(inside) >= 3:
             in_rows, in_cols = np.nonzero(inside)
-            p_inside = pixel_rays(in_cols + c0, in_rows + r0, intrinsics) * z[inside][:, None]
+            p_inside = intrinsics.rays(in_cols + c0, in_rows + r0) * z[inside][:, None]
             behind = float(np.median(plane.offset - p_inside @ plane.normal))
             if behind < settings.min_opening_depth:
                 return miss(
@@ -491,7 +475,7 @@ def _localize(
                     f"surface (< {settings.min_opening_depth * 1e3:.1f} mm)"
                 )
     rim = _rim_pixels(window) + np.array([c0, r0])
-    rays = pixel_rays(rim[:, 0], rim[:, 1], intrinsics)
+    rays = intrinsics.rays(rim[:, 0], rim[:, 1])
     towards = rays @ plane.normal
     if np.any(towards >= 0.0):
         return miss("the plane around the mask is seen edge-on")

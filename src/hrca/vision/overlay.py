@@ -7,7 +7,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from hrca.hardware.interfaces import RGBDFrame
+from hrca.devices import RGBDFrame
 from hrca.vision.localize import HoleDetections
 
 _COLOURS = ((255, 80, 40), (40, 200, 60), (60, 120, 255), (230, 200, 40))
@@ -16,7 +16,6 @@ _COLOURS = ((255, 80, 40), (40, 200, 60), (60, 120, 255), (230, 200, 40))
 def draw_detections(frame: RGBDFrame, detections: HoleDetections) -> NDArray:
     """The frame's colour (H, W, 3) uint8 RGB with the found holes drawn on it."""
     image = np.ascontiguousarray(frame.color.copy())
-    k = frame.intrinsics
     angles = np.linspace(0.0, 2.0 * np.pi, 48, endpoint=False)
     for n, hole in enumerate(detections.holes):
         colour = _COLOURS[(hole.index if hole.index is not None else n) % len(_COLOURS)]
@@ -25,10 +24,7 @@ def draw_detections(frame: RGBDFrame, detections: HoleDetections) -> NDArray:
             axis=1,
         )
         points = hole.T_camera_hole.transform(circle)
-        uv = np.stack(
-            [k.fx * points[:, 0] / points[:, 2] + k.cx, k.fy * points[:, 1] / points[:, 2] + k.cy],
-            axis=1,
-        )
+        uv = frame.intrinsics.project(points)
         cv2.polylines(image, [np.round(uv).astype(np.int32)], True, colour, 1, cv2.LINE_AA)
         label = "?" if hole.index is None else str(hole.index)
         if hole.T_base_hole is not None:

@@ -6,8 +6,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from hrca.devices import RGBDFrame
 from hrca.errors import InvalidInputError
-from hrca.hardware.interfaces import RGBDFrame
 from hrca.vision.classical import ClassicalSettings, detect_holes
 from hrca.vision.localize import BarPrior, HoleDetections, LocalizeSettings, localize_holes
 
