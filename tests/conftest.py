@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import hrca.sim  # noqa: F401  (picks the headless GL backend before any test imports mujoco)
-from hrca.dmp.synthetic import Demonstration, synthetic_demonstration
+from hrca.dmp.synthetic import SyntheticDemonstration, synthetic_demonstration
 
 
 @pytest.fixture
@@ -13,7 +13,7 @@ def rng() -> np.random.Generator:
 
 
 @pytest.fixture(scope="session")
-def demo() -> Demonstration:
+def demo() -> SyntheticDemonstration:
     """The 4 s, 2000-sample 6-DoF demonstration of the acceptance tests."""
     return synthetic_demonstration(np.random.default_rng(7), duration=4.0, n_samples=2000)
 

@@ -93,11 +93,13 @@ def load_document(
 
 
 class JsonDocument:
-    """A mixin for objects stored as one JSON document: set FORMAT (and VERSION) and define
+    """A mixin for objects stored as one JSON document: set FORMAT (and VERSION, the version
+    written, and READS, the versions read, if older ones are still read) and define
     `to_dict` / `from_dict`; `save` and `load` follow."""
 
     FORMAT: ClassVar[str]
     VERSION: ClassVar[int] = 1
+    READS: ClassVar[frozenset[int]] = frozenset()
 
     def to_dict(self) -> dict[str, Any]:
         """The documented JSON form, header included."""
@@ -115,4 +117,5 @@ class JsonDocument:
     @classmethod
     def load(cls, path: str | os.PathLike) -> Self:
         """Read a document written by `save`; raises FileFormatError naming what is wrong."""
-        return load_document(cls.from_dict, read_json(path, cls.FORMAT, {cls.VERSION}), path)
+        versions = set(cls.READS) | {cls.VERSION}
+        return load_document(cls.from_dict, read_json(path, cls.FORMAT, versions), path)

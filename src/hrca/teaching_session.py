@@ -10,19 +10,19 @@ from pathlib import Path
 import numpy as np
 
 from hrca.control.admittance import AdmittanceController, KTCStep, Stop
-from hrca.control.native_teach import NativeTeachModel
 from hrca.control.teaching import TeachingOutcome, run_teaching
 from hrca.devices import ForceTorqueSensor, Robot, RobotState, StepSignal, Wrench
 from hrca.errors import HrcaError
 from hrca.geometry import Pose
 from hrca.recording import DemonstrationWriter
+from hrca.sim.drive_train import DriveTrain
 
 
 def open_demonstration(
     out: Path,
     robot_name: str,
     sensor: ForceTorqueSensor,
-    controller: AdmittanceController | NativeTeachModel,
+    controller: AdmittanceController | DriveTrain,
     T_base_hole: Pose | None = None,
 ) -> DemonstrationWriter:
     """The demonstration file of one teaching run, described the same way by every writer:

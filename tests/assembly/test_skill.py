@@ -1,4 +1,4 @@
-"""The skill: learned in the hole frame, goal T_base_hole · T_hole_ee, file round trip."""
+"""The skill: learned in the hole frame, goal T_base_hole · T_hole_tool, file round trip."""
 
 import json
 
@@ -14,7 +14,7 @@ from hrca.recording import read_demonstration
 def test_the_skill_file_round_trips(skill, tmp_path):
     skill.save(tmp_path / "skill.json")
     again = Skill.load(tmp_path / "skill.json")
-    assert again.T_hole_ee.distance(skill.T_hole_ee) == pytest.approx((0.0, 0.0), abs=1e-12)
+    assert again.T_hole_tool.distance(skill.T_hole_tool) == pytest.approx((0.0, 0.0), abs=1e-12)
     hole = Pose([0.5, 0.05, 0.12], quat_exp([0.0, 0.0, 0.2]))
     start = Pose([0.45, 0.0, 0.3], [0.0, 1.0, 0.0, 0.0])
     a, b = skill.plan(start, hole, 0.0035), again.plan(start, hole, 0.0035)
@@ -28,7 +28,7 @@ def test_a_broken_skill_file_says_what_is_wrong(tmp_path):
 
 
 def test_the_plan_ends_at_the_hole_and_comes_down_its_axis(skill):
-    """A hole turned 30° about z and tilted 10°: the plan ends at T_base_hole · T_hole_ee
+    """A hole turned 30° about z and tilted 10°: the plan ends at T_base_hole · T_hole_tool
     and its last 10 mm run along the hole's axis (the motion lives in the hole frame)."""
     hole = Pose([0.52, -0.04, 0.12], quat_exp([0.5 * np.radians(10), 0.0, np.radians(15)]))
     plan = skill.plan(Pose([0.45, 0.0, 0.3], [0.0, 1.0, 0.0, 0.0]), hole, 0.0035)
@@ -75,11 +75,21 @@ def test_a_skill_file_with_a_non_unit_quaternion_is_refused(
 ):
     demo = read_demonstration(write_demonstration(tmp_path / "demo.h5"))
     document = Skill.from_demonstration(demo, 20).to_dict()
-    document["T_hole_ee"]["quaternion_wxyz"] = quaternion
+    document["T_hole_tool"]["quaternion_wxyz"] = quaternion
     (tmp_path / "skill.json").write_text(json.dumps(document))
     with pytest.raises(FileFormatError) as error:
         Skill.load(tmp_path / "skill.json")
     assert str(error.value) == (
-        f"{tmp_path / 'skill.json'}: T_hole_ee.quaternion_wxyz must be a unit quaternion "
+        f"{tmp_path / 'skill.json'}: T_hole_tool.quaternion_wxyz must be a unit quaternion "
         f"(w, x, y, z), norm 1 ± 0.001; got {quaternion} with norm {norm}"
     )
+
+
+def test_a_version_1_skill_file_is_still_read(skill, tmp_path):
+    """Version 1 named the end pose T_hole_ee; it loads as the same skill."""
+    document = skill.to_dict()
+    document["version"] = 1
+    document["T_hole_ee"] = document.pop("T_hole_tool")
+    (tmp_path / "old.json").write_text(json.dumps(document))
+    again = Skill.load(tmp_path / "old.json")
+    assert again.T_hole_tool.distance(skill.T_hole_tool) == pytest.approx((0.0, 0.0), abs=1e-12)

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from hrca.dmp import PositionDMP
-from hrca.dmp.synthetic import smoothstep
 from hrca.errors import InvalidInputError
+from hrca.profiles import smoothstep
 
 
 def wave(n_dims, n_samples=1200, duration=3.0):

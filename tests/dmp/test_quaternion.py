@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from hrca.dmp import QuaternionDMP
-from hrca.dmp.synthetic import smoothstep
 from hrca.errors import InvalidInputError
 from hrca.geometry import quat_angle, quat_exp, quat_multiply
+from hrca.profiles import smoothstep
 
 
 def turn(n_samples=1500, duration=3.0, total_deg=70.0):

@@ -4,7 +4,6 @@ import numpy as np
 import pytest
 
 from hrca.control.admittance import KTCGains
-from hrca.control.native_teach import NATIVE_TEACH
 from hrca.experiments.ktc import (
     PERSON,
     DemonstrationRun,
@@ -16,6 +15,7 @@ from hrca.experiments.ktc import (
     teach,
 )
 from hrca.recording import read_demonstration
+from hrca.sim.drive_train import DRIVE_TRAIN
 
 
 @pytest.fixture(scope="module")
@@ -97,7 +97,7 @@ def test_a_native_demonstration_file_names_its_drive_train(tmp_path):
     demo = read_demonstration(tmp_path / "native.h5")
     assert demo.metadata["controller"] == "native"
     assert demo.metadata["sensor_frame"] == "sensor"
-    np.testing.assert_array_equal(demo.gains["coulomb"], NATIVE_TEACH.coulomb)  # stored
+    np.testing.assert_array_equal(demo.gains["coulomb"], DRIVE_TRAIN.coulomb)  # stored
 
 
 def test_a_model_choice_sets_the_caps_and_the_friction():
@@ -106,9 +106,9 @@ def test_a_model_choice_sets_the_caps_and_the_friction():
     assert choice.person().max_torque == 8.0
     assert choice.person().stiffness == PERSON.stiffness  # nothing else of the person
     assert choice.drive_train().coulomb == pytest.approx(
-        [0.5 * c for c in NATIVE_TEACH.coulomb], rel=1e-12
+        [0.5 * c for c in DRIVE_TRAIN.coulomb], rel=1e-12
     )
-    assert choice.drive_train().armature == pytest.approx(NATIVE_TEACH.armature, rel=1e-12)
+    assert choice.drive_train().armature == pytest.approx(DRIVE_TRAIN.armature, rel=1e-12)
 
 
 def test_the_native_arm_pushes_up_to_the_chosen_cap_and_no_further():
@@ -149,13 +149,13 @@ def test_an_interrupted_demonstration_leaves_the_old_file_as_it_was(ktc_run, tmp
     what was recorded is beside it, unfinished."""
     import shutil
 
-    from hrca.sim.operator import SimulatedOperator
+    from hrca.sim.teacher import SimulatedTeacher
 
     _, good = ktc_run
     path = tmp_path / "good.h5"
     shutil.copy(good, path)
     before = path.read_bytes()
-    update, calls = SimulatedOperator.update, []
+    update, calls = SimulatedTeacher.update, []
 
     def interrupted(self):
         calls.append(1)
@@ -163,7 +163,7 @@ def test_an_interrupted_demonstration_leaves_the_old_file_as_it_was(ktc_run, tmp
             raise KeyboardInterrupt
         update(self)
 
-    monkeypatch.setattr(SimulatedOperator, "update", interrupted)
+    monkeypatch.setattr(SimulatedTeacher, "update", interrupted)
     with pytest.raises(KeyboardInterrupt):
         teach("ktc", scene_seed=0, person_seed=2, out=path)
     assert path.read_bytes() == before

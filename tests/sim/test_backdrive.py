@@ -5,10 +5,10 @@ import mujoco
 import numpy as np
 import pytest
 
-from hrca.control.native_teach import NATIVE_TEACH, NativeTeachModel
 from hrca.errors import InvalidInputError
 from hrca.geometry import quat_rotate
 from hrca.sim.backdrive import BackdriveMode
+from hrca.sim.drive_train import DRIVE_TRAIN, DriveTrain
 
 
 def tool_jacobian(cell, up: float = 0.0) -> np.ndarray:
@@ -37,25 +37,25 @@ def test_moving_the_tool_needs_about_50_newtons_in_the_home_pose(cell):
     simulated person holds it) no joint slips below 38 N."""
     at_tip, at_grip = tool_jacobian(cell), tool_jacobian(cell, 0.2)
     for direction in np.eye(3):
-        assert NATIVE_TEACH.translation_force(at_tip, direction) > 48.0
-        assert NATIVE_TEACH.breakaway_force(at_grip, direction) > 35.0
-        assert NATIVE_TEACH.translation_force(at_tip, direction) >= (
-            NATIVE_TEACH.breakaway_force(at_tip, direction)
+        assert DRIVE_TRAIN.translation_force(at_tip, direction) > 48.0
+        assert DRIVE_TRAIN.breakaway_force(at_grip, direction) > 35.0
+        assert DRIVE_TRAIN.translation_force(at_tip, direction) >= (
+            DRIVE_TRAIN.breakaway_force(at_tip, direction)
         )
-    assert NATIVE_TEACH.armature == pytest.approx(
-        np.square(NATIVE_TEACH.gear_ratio) * NATIVE_TEACH.rotor_inertia
+    assert DRIVE_TRAIN.armature == pytest.approx(
+        np.square(DRIVE_TRAIN.gear_ratio) * DRIVE_TRAIN.rotor_inertia
     )
 
 
 def test_model_rejects_bad_input(cell):
     with pytest.raises(InvalidInputError):
-        NativeTeachModel(coulomb=(1.0, 2.0))
+        DriveTrain(coulomb=(1.0, 2.0))
     with pytest.raises(InvalidInputError):
-        NativeTeachModel(viscous=(-1.0, 0, 0, 0, 0, 0))
+        DriveTrain(viscous=(-1.0, 0, 0, 0, 0, 0))
     with pytest.raises(InvalidInputError):
-        NATIVE_TEACH.breakaway_force(np.eye(5), [1.0, 0.0, 0.0])
+        DRIVE_TRAIN.breakaway_force(np.eye(5), [1.0, 0.0, 0.0])
     with pytest.raises(InvalidInputError):
-        NATIVE_TEACH.breakaway_force(tool_jacobian(cell), [0.0, 0.0, 0.0])
+        DRIVE_TRAIN.breakaway_force(tool_jacobian(cell), [0.0, 0.0, 0.0])
 
 
 def test_a_push_below_breakaway_leaves_the_tool_still_and_one_above_moves_it(cell):
@@ -67,7 +67,7 @@ def test_a_push_below_breakaway_leaves_the_tool_still_and_one_above_moves_it(cel
 @pytest.mark.parametrize("direction", [(1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, -1.0)])
 def test_predicted_breakaway_force_matches_the_simulated_one(cell, direction):
     direction = np.array(direction)
-    predicted = NATIVE_TEACH.breakaway_force(tool_jacobian(cell), direction)
+    predicted = DRIVE_TRAIN.breakaway_force(tool_jacobian(cell), direction)
     low, high = 0.5 * predicted, 1.5 * predicted
     with BackdriveMode(cell):
         assert displacement(cell, low * direction, 0.3) < 0.001
@@ -99,7 +99,7 @@ def test_exit_restores_the_servos_holding_where_the_arm_is(cell):
     mode.enter()
     assert mode.active
     assert np.all(model.actuator_gainprm[:6, 0] == 0.0)
-    assert model.dof_frictionloss[:6] == pytest.approx(NATIVE_TEACH.coulomb)
+    assert model.dof_frictionloss[:6] == pytest.approx(DRIVE_TRAIN.coulomb)
     cell.push([90.0, 0.0, 0.0])
     cell.advance(0.2)
     cell.push(np.zeros(3))

@@ -1,9 +1,9 @@
 """The insertion skill learned from one demonstration: a pose DMP in the demonstrated hole's
-frame and the tool's end pose relative to that hole, ``T_hole_ee``.
+frame and the tool's end pose relative to that hole, ``T_hole_tool``.
 
 Learning the motion in the hole frame (the demonstration's tool poses ``T_hole_tool =
 T_base_hole⁻¹ · T_base_tool``) makes the skill follow the bar: for a hole found at
-``T_base_hole`` the goal is ``T_base_hole · T_hole_ee`` and the whole movement is carried by
+``T_base_hole`` the goal is ``T_base_hole · T_hole_tool`` and the whole movement is carried by
 that frame, so the final approach still runs along the hole's axis when the bar is turned
 (a DMP learned in the base frame only moves its goal, and would approach a turned hole at the
 demonstrated angle).
@@ -51,25 +51,28 @@ class SkillPlan:
 
 
 class Skill(JsonDocument):
-    """A pose DMP in the hole frame and the demonstrated end pose ``T_hole_ee``.
+    """A pose DMP in the hole frame and the demonstrated end pose ``T_hole_tool``.
 
     Parameters
     ----------
     dmp : PoseDMP
         The movement of the tool in the demonstrated hole's frame.
-    T_hole_ee : Pose
+    T_hole_tool : Pose
         The tool's pose at the end of the demonstration, in the hole's frame.
     source : dict
         Where it was learned from (file, robot, controller, duration), for the record.
     """
 
     FORMAT = "hrca.skill"
+    #: Version 2 names the end pose `T_hole_tool` (version 1, still read, `T_hole_ee`).
+    VERSION = 2
+    READS = frozenset({1})
 
-    def __init__(self, dmp: PoseDMP, T_hole_ee: Pose, source: dict[str, Any] | None = None):
-        if not isinstance(dmp, PoseDMP) or not isinstance(T_hole_ee, Pose):
-            raise InvalidInputError("a Skill needs a PoseDMP and a Pose T_hole_ee")
+    def __init__(self, dmp: PoseDMP, T_hole_tool: Pose, source: dict[str, Any] | None = None):
+        if not isinstance(dmp, PoseDMP) or not isinstance(T_hole_tool, Pose):
+            raise InvalidInputError("a Skill needs a PoseDMP and a Pose T_hole_tool")
         self.dmp = dmp
-        self.T_hole_ee = T_hole_ee
+        self.T_hole_tool = T_hole_tool
         self.source = dict(source or {})
 
     @classmethod
@@ -127,8 +130,8 @@ class Skill(JsonDocument):
         super().save(path)
 
     def goal(self, T_base_hole: Pose) -> Pose:
-        """Where the tool ends for a hole at `T_base_hole`: ``T_base_hole · T_hole_ee``."""
-        return T_base_hole @ self.T_hole_ee
+        """Where the tool ends for a hole at `T_base_hole`: ``T_base_hole · T_hole_tool``."""
+        return T_base_hole @ self.T_hole_tool
 
     def plan(
         self,
@@ -144,7 +147,7 @@ class Skill(JsonDocument):
         T_hole_base = T_base_hole.inverse()
         start = T_hole_base @ T_base_tool
         tau = self.dmp.tau if duration is None else duration
-        trajectory = self.dmp.rollout(start, self.T_hole_ee, duration, dt, tau + settle)
+        trajectory = self.dmp.rollout(start, self.T_hole_tool, duration, dt, tau + settle)
         positions = T_base_hole.transform(trajectory.positions)
         quaternions = quat_multiply(T_base_hole.quaternion, trajectory.quaternions)
         return SkillPlan(trajectory.times, positions, quaternions, self.goal(T_base_hole))
@@ -155,7 +158,7 @@ class Skill(JsonDocument):
             "format": self.FORMAT,
             "version": self.VERSION,
             "frame": "hole",
-            "T_hole_ee": self.T_hole_ee.to_dict(),
+            "T_hole_tool": self.T_hole_tool.to_dict(),
             "source": self.source,
             "dmp": self.dmp.to_dict(),
         }
@@ -165,8 +168,9 @@ class Skill(JsonDocument):
         """Inverse of `to_dict`."""
         if document["frame"] != "hole":
             raise InvalidInputError(f"skill frame must be 'hole', got {document['frame']!r}")
-        end = document["T_hole_ee"]
-        quaternion = unit_quaternions("T_hole_ee.quaternion_wxyz", end["quaternion_wxyz"])
+        name = "T_hole_ee" if document.get("version") == 1 else "T_hole_tool"
+        end = document[name]
+        quaternion = unit_quaternions(f"{name}.quaternion_wxyz", end["quaternion_wxyz"])
         return cls(
             PoseDMP.from_dict(document["dmp"]),
             Pose(end["position"], quaternion),

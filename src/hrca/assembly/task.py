@@ -33,7 +33,6 @@ from hrca.devices import (
     ForceTorqueSensor,
     Gripper,
     RGBDCamera,
-    RGBDFrame,
     Robot,
     RobotMode,
     StepSignal,
@@ -41,13 +40,12 @@ from hrca.devices import (
 from hrca.errors import HrcaError, UnreachablePoseError
 from hrca.geometry import Pose, quat_rotate
 from hrca.vision.localize import HoleDetections
+from hrca.vision.pipeline import Detector
 
 log = logging.getLogger(__name__)
 
+
 #: Finds the holes in a frame (the learned or the classical pipeline).
-Detector = Callable[[RGBDFrame], HoleDetections]
-
-
 class Step(enum.Enum):
     """The task's steps, in order, and its two ends."""
 

@@ -10,7 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hrca.assembly.skill import Skill
-from hrca.assembly.task import AssemblyTask, Detector, TaskOutcome, TaskSettings
+from hrca.assembly.task import AssemblyTask, TaskOutcome, TaskSettings
 from hrca.geometry import quat_rotate
 from hrca.randomness import Stream, stream
 from hrca.sim.camera import SimRGBDCamera
@@ -21,6 +21,7 @@ from hrca.sim.pedal import SimStepSignal
 from hrca.sim.robot import SimRobot
 from hrca.sim.scene import PlacementRanges, sample_scene
 from hrca.sim.worker import SimulatedWorker
+from hrca.vision.pipeline import Detector
 
 
 @dataclass(frozen=True)

@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 
 from hrca.devices import Robot, RobotState
-from hrca.dmp.synthetic import smoothstep
 from hrca.geometry import Pose, quat_slerp
+from hrca.profiles import smoothstep
 from hrca.validation import positive_float
 
 

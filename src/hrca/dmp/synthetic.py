@@ -13,9 +13,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hrca.geometry import quat_exp, quat_multiply
+from hrca.profiles import smoothstep
 
 
-class Demonstration(NamedTuple):
+class SyntheticDemonstration(NamedTuple):
     """times (T,) [s]; positions (T, 3) [m]; quaternions (T, 4) (w, x, y, z), continuous."""
 
     times: NDArray
@@ -23,14 +24,9 @@ class Demonstration(NamedTuple):
     quaternions: NDArray
 
 
-def smoothstep(u: NDArray) -> NDArray:
-    """7th-order smoothstep on [0, 1]: 0 → 1 with zero velocity, acceleration and jerk at ends."""
-    return u**4 * (35.0 - 84.0 * u + 70.0 * u**2 - 20.0 * u**3)
-
-
 def synthetic_demonstration(
     rng: np.random.Generator, duration: float = 4.0, n_samples: int = 2000
-) -> Demonstration:
+) -> SyntheticDemonstration:
     """A random smooth reach-and-turn of `duration` [s] sampled at `n_samples` points.
 
     The position travels 15–30 cm with a sideways bow of up to 5 cm; the orientation turns
@@ -54,4 +50,4 @@ def synthetic_demonstration(
     rotation_vectors = sigma * turn + bump * wobble
     q_start = quat_exp(rng.normal(size=3) * 0.5)
     quaternions = quat_multiply(quat_exp(0.5 * rotation_vectors), q_start)
-    return Demonstration(times, positions, quaternions)
+    return SyntheticDemonstration(times, positions, quaternions)

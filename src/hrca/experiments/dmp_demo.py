@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from hrca.dmp import PoseDMP, PoseTrajectory
-from hrca.dmp.synthetic import Demonstration, synthetic_demonstration
+from hrca.dmp.synthetic import SyntheticDemonstration, synthetic_demonstration
 from hrca.geometry import Pose, quat_angle, quat_exp, quat_multiply
 from hrca.randomness import Stream, stream
 
@@ -42,7 +42,9 @@ class DemoReport:
     plot_path: Path
 
 
-def random_goals(demo: Demonstration, rng: np.random.Generator, n_goals: int) -> list[Pose]:
+def random_goals(
+    demo: SyntheticDemonstration, rng: np.random.Generator, n_goals: int
+) -> list[Pose]:
     """Goals moved by 2–8 cm and turned by 5–30° from the demonstrated one."""
     goals = []
     for _ in range(n_goals):
@@ -99,7 +101,7 @@ def run_dmp_demo(seed: int, out_dir: Path, n_goals: int = 5) -> DemoReport:
 
 
 def plot_demo(
-    demo: Demonstration,
+    demo: SyntheticDemonstration,
     reproduction: PoseTrajectory,
     batch: PoseTrajectory,
     goals: list[Pose],

@@ -21,7 +21,6 @@ from scipy.signal import butter, filtfilt
 from hrca.control.admittance import AdmittanceController, KTCGains, SafetyLimits, Stop
 from hrca.control.gravity import estimate_tool_load
 from hrca.control.motion import move_to
-from hrca.control.native_teach import NATIVE_TEACH, NativeTeachModel
 from hrca.control.teaching import run_teaching
 from hrca.devices import RobotState, Wrench
 from hrca.errors import InvalidInputError
@@ -30,14 +29,15 @@ from hrca.jsonfile import write_json
 from hrca.randomness import Stream, stream
 from hrca.sim.backdrive import BackdriveMode
 from hrca.sim.cell import SimCell
+from hrca.sim.drive_train import DRIVE_TRAIN, DriveTrain
 from hrca.sim.ft_sensor import SimForceTorqueSensor
-from hrca.sim.operator import OperatorParams, SimulatedOperator
 from hrca.sim.robot import SimRobot
+from hrca.sim.teacher import SimulatedTeacher, TeacherParams
 from hrca.teaching_session import open_demonstration
 
 CONTROLLERS = ("ktc", "native")
-#: The one simulated person of both arms of the experiment (`OperatorParams`' defaults).
-PERSON = OperatorParams()
+#: The one simulated person of both arms of the experiment (`TeacherParams`' defaults).
+PERSON = TeacherParams()
 #: Tilts of the tool (rotation vectors [rad], base frame) for the tool-load calibration.
 CALIBRATION_TILTS = ((0.0, 0.0, 0.0), (0.6, 0.0, 0.0), (0.0, 0.6, 0.0), (-0.5, 0.0, 0.4))
 
@@ -114,8 +114,8 @@ def teach(
     person_seed: int,
     out: Path | None = None,
     max_duration: float = 60.0,
-    person: OperatorParams = PERSON,
-    drive_train: NativeTeachModel = NATIVE_TEACH,
+    person: TeacherParams = PERSON,
+    drive_train: DriveTrain = DRIVE_TRAIN,
 ) -> DemonstrationRun:
     """One demonstration of the insertion into the scene's target hole by the simulated
     person, with the KTC or in the native teach mode (against `drive_train`); recorded to
@@ -140,7 +140,7 @@ def teach(
         if controller == "ktc":
             ktc.set_load(calibrate_tool_load(robot, sensor))
             ktc.tare(sensor.read().as_array(), robot.state().tool)
-        hand = SimulatedOperator(
+        hand = SimulatedTeacher(
             cell, robot.state().tool, hole, stream(person_seed, Stream.PERSON), person
         )
         writer = None
@@ -248,16 +248,16 @@ class ModelChoice:
     max_force: float = PERSON.max_force
     max_torque: float = PERSON.max_torque
 
-    def person(self) -> OperatorParams:
+    def person(self) -> TeacherParams:
         """The one person with these caps."""
         return replace(PERSON, max_force=self.max_force, max_torque=self.max_torque)
 
-    def drive_train(self) -> NativeTeachModel:
+    def drive_train(self) -> DriveTrain:
         """The native teach mode's drive train with this friction."""
         return replace(
-            NATIVE_TEACH,
-            coulomb=tuple(self.friction_scale * c for c in NATIVE_TEACH.coulomb),
-            viscous=tuple(self.friction_scale * v for v in NATIVE_TEACH.viscous),
+            DRIVE_TRAIN,
+            coulomb=tuple(self.friction_scale * c for c in DRIVE_TRAIN.coulomb),
+            viscous=tuple(self.friction_scale * v for v in DRIVE_TRAIN.viscous),
         )
 
 
@@ -381,11 +381,11 @@ def report(results: dict[str, Any]) -> str:
     lines = [
         "# Teaching experiment: KTC against the native teach mode (Tables I and II)",
         "",
-        f"{n_demos} simulated people (hrca.sim.operator, person seeds 100–{99 + n_demos}) each "
+        f"{n_demos} simulated people (hrca.sim.teacher, person seeds 100–{99 + n_demos}) each "
         "teach once with each controller, in the MuJoCo twin. The person, its random draws and "
         "the sensor's noise are the same in both arms: only the controller differs. Every "
         "figure comes from hrca's models of the arm, its drive-train friction "
-        "(hrca.control.native_teach), the F/T sensor and the person, not from a person on a "
+        "(hrca.sim.drive_train), the F/T sensor and the person, not from a person on a "
         "real robot. Jerk: finite differences of the tool trajectory taken three times, "
         f"after a {JERK_CUTOFF_HZ:g} Hz zero-phase low-pass unless said otherwise; jerk norm = "
         "RMS of its magnitude [m/s³] (the paper's unit and filter are not stated). Measures "

@@ -10,7 +10,6 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from hrca.assembly.task import Detector
 from hrca.devices import RGBDFrame
 from hrca.geometry import Pose, quat_exp, quat_multiply
 from hrca.sim.camera import SimRGBDCamera
@@ -18,6 +17,7 @@ from hrca.sim.carry import hole_poses_now, move_bar
 from hrca.sim.cell import SimCell
 from hrca.validation import float_in
 from hrca.vision.localize import HoleDetections
+from hrca.vision.pipeline import Detector
 
 #: Longest hand-over that `track_handover` runs [s].
 MAX_DURATION = 600.0

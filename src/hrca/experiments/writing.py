@@ -22,11 +22,11 @@ from hrca.control.admittance import AdmittanceController, KTCGains, SafetyLimits
 from hrca.control.motion import move_to
 from hrca.control.teaching import run_teaching
 from hrca.devices import RobotMode
-from hrca.dmp.synthetic import smoothstep
 from hrca.errors import InvalidInputError
 from hrca.experiments.ktc import calibrate_tool_load
 from hrca.geometry import Pose
 from hrca.jsonfile import write_json
+from hrca.profiles import smoothstep
 from hrca.randomness import Stream, stream
 from hrca.sim.cell import SimCell
 from hrca.sim.ft_sensor import SimForceTorqueSensor

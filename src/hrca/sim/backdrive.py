@@ -1,5 +1,5 @@
 """The native teach mode in the twin: servos off, the arm moved only by the person's push
-against the drive train's friction and inertia (`hrca.control.native_teach`).
+against the drive train's friction and inertia (`hrca.sim.drive_train`).
 
 Gravity stays compensated (the model's bodies have gravcomp), as a real teach mode's
 controller holds the arm's weight. MuJoCo's dry friction (dof_frictionloss) is a soft
@@ -11,9 +11,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from hrca.control.native_teach import NATIVE_TEACH, NativeTeachModel
 from hrca.sim.arm import JOINT_NAMES
 from hrca.sim.cell import SimCell
+from hrca.sim.drive_train import DRIVE_TRAIN, DriveTrain
 
 #: MuJoCo's friction-loss constraint in this mode: time constant [s] and damping ratio, and
 #: impedance (d0, d_width, width, midpoint, power); creep under 30 N ≈ 0.02 mm/s.
@@ -30,8 +30,8 @@ class BackdriveMode:
     ----------
     cell : SimCell
         The cell whose arm is back-driven.
-    model : NativeTeachModel, optional
-        Friction and reflected inertia per joint (default `NATIVE_TEACH`).
+    model : DriveTrain, optional
+        Friction and reflected inertia per joint (default `DRIVE_TRAIN`).
 
     `enter()` turns every actuator off (joint servos and the Cartesian spring) and gives the
     arm's 6 dofs the model's Coulomb friction, viscous friction and armature; `exit()` puts
@@ -40,9 +40,9 @@ class BackdriveMode:
     Usable as a context manager.
     """
 
-    def __init__(self, cell: SimCell, model: NativeTeachModel | None = None) -> None:
+    def __init__(self, cell: SimCell, model: DriveTrain | None = None) -> None:
         self.cell = cell
-        self.model = model or NATIVE_TEACH
+        self.model = model or DRIVE_TRAIN
         self._saved: dict[str, np.ndarray] | None = None
 
     @property

@@ -4,6 +4,7 @@ the same 3-D step)."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from hrca.devices import RGBDFrame
@@ -12,6 +13,10 @@ from hrca.vision.classical import ClassicalSettings, detect_holes
 from hrca.vision.localize import BarPrior, HoleDetections, LocalizeSettings, localize_holes
 
 DETECTORS = ("learned", "classical")
+
+#: What the task and the experiments call a detector: one RGB-D frame in, the holes found in it
+#: (each with its pose in the base frame where the frame has extrinsics) out.
+Detector = Callable[[RGBDFrame], HoleDetections]
 
 
 @dataclass

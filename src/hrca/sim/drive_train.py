@@ -9,7 +9,7 @@ through the reducer, the armature ``ratio² × J_rotor`` [kg·m²]. A joint stay
 load on it is below τ_c, so the arm as a whole stays put while every component of ``Jᵀ w`` is,
 for the hand's wrench w at the tool.
 
-The numbers (`NATIVE_TEACH`) are for a 5 kg-payload 6-axis arm like the MELFA RV-5AS-D:
+The numbers (`DRIVE_TRAIN`) are for a 5 kg-payload 6-axis arm like the MELFA RV-5AS-D:
 cycloidal (RV-type) reducers of ratio 121 on J1/J2, harmonic drives of ratio ~100 on J3–J6,
 AC servomotors of 50–400 W with brakes (rotor inertias 0.05–0.45 × 10⁻⁴ kg·m², catalogue
 order). The back-driving torques are the catalogue order of a reducer's starting torque at its
@@ -42,7 +42,7 @@ from hrca.validation import finite_array
 
 
 @dataclass(frozen=True)
-class NativeTeachModel:
+class DriveTrain:
     """Drive-train friction and inertia of each of the 6 joints, seen at the joint output.
 
     Parameters
@@ -109,5 +109,6 @@ def _checked(jacobian: ArrayLike, direction: ArrayLike) -> tuple[NDArray, NDArra
     return jacobian, d / norm
 
 
-#: The native teach mode of the paper's robot class (see the module docstring).
-NATIVE_TEACH = NativeTeachModel()
+#: The drive train of the paper's robot class, back-driven in its native teach mode (see the
+#: module docstring).
+DRIVE_TRAIN = DriveTrain()

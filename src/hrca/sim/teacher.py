@@ -46,6 +46,7 @@ from hrca.geometry import (
     quat_rotate,
     quat_slerp,
 )
+from hrca.profiles import minimum_jerk
 from hrca.sim.cell import SimCell
 from hrca.validation import positive_float
 
@@ -54,7 +55,7 @@ _Z = np.array([0.0, 0.0, 1.0])
 
 
 @dataclass(frozen=True)
-class OperatorParams:
+class TeacherParams:
     """How the simulated person moves and pushes (SI units; ranges are drawn per person).
 
     approach_height, contact_height, insert_depth : [m]
@@ -149,12 +150,6 @@ class OperatorParams:
                 positive_float(name, value)
 
 
-def _min_jerk(u: float) -> tuple[float, float]:
-    """Minimum-jerk fraction s and ds/du at u in [0, 1]."""
-    u = min(max(u, 0.0), 1.0)
-    return u**3 * (10.0 - 15.0 * u + 6.0 * u**2), 30.0 * u**2 * (1.0 - u) ** 2
-
-
 def _tilt(q_to: NDArray, q_from: NDArray) -> NDArray:
     """Rotation vector (3,) [rad], base frame, of the shortest turn of the bolt axis (tool z)
     of orientation q_from onto that of q_to; the turn about the bolt itself does not matter."""
@@ -186,7 +181,7 @@ class _Segment:
 
     def at(self, t: float) -> tuple[Pose, NDArray, NDArray]:
         """Pose, velocity (3,) [m/s] and angular velocity (3,) [rad/s] at time t [s]."""
-        s, ds = _min_jerk(t / self.duration)
+        s, ds = minimum_jerk(t / self.duration)
         rate = ds / self.duration if t < self.duration else 0.0
         position = self.start.position + s * (self.goal.position - self.start.position)
         quaternion = quat_slerp(self.start.quaternion, self.goal.quaternion, s)
@@ -194,7 +189,7 @@ class _Segment:
         return pose, rate * (self.goal.position - self.start.position), rate * self._turn
 
 
-class SimulatedOperator:
+class SimulatedTeacher:
     """A person's hand that moves the tool of `cell` from `start` into the hole `T_base_hole`.
 
     Parameters
@@ -207,7 +202,7 @@ class SimulatedOperator:
         The target hole: origin at the centre of its opening, z out of the bar.
     rng : numpy.random.Generator
         Draws this person's reaction delay and tremor.
-    params : OperatorParams, optional
+    params : TeacherParams, optional
         How the person moves and pushes.
 
     Call `update()` once per control cycle (or `cell.on_step(op.update)`). `phase` is one of
@@ -221,7 +216,7 @@ class SimulatedOperator:
         start: Pose,
         T_base_hole: Pose,
         rng: np.random.Generator,
-        params: OperatorParams | None = None,
+        params: TeacherParams | None = None,
     ) -> None:
         if not isinstance(rng, np.random.Generator):
             raise InvalidInputError(
@@ -230,7 +225,7 @@ class SimulatedOperator:
         if not isinstance(start, Pose) or not isinstance(T_base_hole, Pose):
             raise InvalidInputError("start and T_base_hole must be Poses")
         self.cell = cell
-        self.params = p = params or OperatorParams()
+        self.params = p = params or TeacherParams()
         self.T_base_hole = T_base_hole
         self.delay = float(rng.uniform(*p.delay))
         self.tremor_frequency = float(rng.uniform(*p.tremor_frequency))

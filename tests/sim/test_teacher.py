@@ -10,8 +10,8 @@ from hrca.errors import InvalidInputError
 from hrca.geometry import Pose, quat_exp, quat_multiply
 from hrca.sim.backdrive import BackdriveMode
 from hrca.sim.cell import SimCell
-from hrca.sim.operator import OperatorParams, SimulatedOperator
 from hrca.sim.robot import SimRobot
+from hrca.sim.teacher import SimulatedTeacher, TeacherParams
 
 #: Test admittance: tool step per control cycle per newton [m/N] and per newton-metre [rad/(N·m)].
 ADMITTANCE, ROTATIONAL_ADMITTANCE = 2e-4, 2e-3
@@ -27,7 +27,7 @@ def run(seed: int, controller: str, duration: float = 12.0, until_done: bool = T
     T_base_hole = cell.scene.hole_poses()[cell.scene.target_hole]
     times, forces, phases, intentions = [], [], [], []
     with SimRobot(cell) as robot:
-        op = SimulatedOperator(cell, cell.tool_pose(), T_base_hole, np.random.default_rng(seed))
+        op = SimulatedTeacher(cell, cell.tool_pose(), T_base_hole, np.random.default_rng(seed))
         if controller == "stiffness":
             robot.set_mode(RobotMode.STIFFNESS, [300.0, 300.0, 300.0, 10.0, 10.0, 10.0])
         mode = BackdriveMode(cell) if controller == "backdrive" else None
@@ -132,8 +132,8 @@ def test_operator_rejects_bad_input():
     cell = SimCell.from_seed(0)
     hole = cell.scene.hole_poses()[0]
     with pytest.raises(InvalidInputError):
-        SimulatedOperator(cell, cell.tool_pose(), hole, rng=0)
+        SimulatedTeacher(cell, cell.tool_pose(), hole, rng=0)
     with pytest.raises(InvalidInputError):
-        OperatorParams(max_force=-1.0)
+        TeacherParams(max_force=-1.0)
     with pytest.raises(InvalidInputError):
-        OperatorParams(delay=(0.2, 0.1))
+        TeacherParams(delay=(0.2, 0.1))
