@@ -1,7 +1,10 @@
 """Shared fixtures: seeded random generators and the standard synthetic demonstration."""
 
+import math
+
 import numpy as np
 import pytest
+from hardware_fakes import FakeMelfa, FakeNetFT
 
 import hrca.sim  # noqa: F401  (picks the headless GL backend before any test imports mujoco)
 from hrca.dmp.synthetic import SyntheticDemonstration, synthetic_demonstration
@@ -21,7 +24,7 @@ def demo() -> SyntheticDemonstration:
 @pytest.fixture(scope="session")
 def skill(tmp_path_factory):
     """The insertion skill taught once with the KTC by the simulated person in scene 0."""
-    from hrca.experiments.generalization import demonstrate_and_learn
+    from hrca.cell.twin.teaching import demonstrate_and_learn
 
     return demonstrate_and_learn(tmp_path_factory.mktemp("taught"))
 
@@ -63,3 +66,17 @@ def write_demonstration():
         return writer.partial_path
 
     return write
+
+
+@pytest.fixture
+def fake_melfa():
+    """A MELFA controller speaking Mxt on loopback, its tool at (400, 0, 400) mm, pointing down."""
+    with FakeMelfa(pose=(400.0, 0.0, 400.0, math.pi, 0.0, 0.0)) as fake:
+        yield fake
+
+
+@pytest.fixture
+def fake_netft():
+    """An ATI Net F/T streaming RDT on loopback at 500 Hz."""
+    with FakeNetFT(rate=500.0) as fake:
+        yield fake

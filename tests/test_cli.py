@@ -58,9 +58,9 @@ def test_demo_into_a_file_instead_of_a_folder_fails_cleanly(tmp_path):
 
 
 def test_learn_then_assemble_in_the_twin(tmp_path):
-    from hrca.experiments.ktc import teach
+    from hrca.experiments.ktc import demonstrate
 
-    teach("ktc", scene_seed=0, person_seed=100, out=tmp_path / "demo.h5")
+    demonstrate("ktc", scene_seed=0, person_seed=100, out=tmp_path / "demo.h5")
     learned = runner.invoke(
         app, ["learn", str(tmp_path / "demo.h5"), "--out", str(tmp_path / "s.json")]
     )

@@ -3,16 +3,16 @@
 import numpy as np
 import pytest
 
+from hrca.cell.twin.teaching import DemonstrationRun
 from hrca.control.admittance import KTCGains
 from hrca.experiments.ktc import (
     PERSON,
-    DemonstrationRun,
     ModelChoice,
     compare,
+    demonstrate,
     jerk,
     measures,
     report,
-    teach,
 )
 from hrca.recording import read_demonstration
 from hrca.sim.drive_train import DRIVE_TRAIN
@@ -21,7 +21,7 @@ from hrca.sim.drive_train import DRIVE_TRAIN
 @pytest.fixture(scope="module")
 def ktc_run(tmp_path_factory):
     path = tmp_path_factory.mktemp("ktc") / "demo.h5"
-    return teach("ktc", scene_seed=0, person_seed=1, out=path), path
+    return demonstrate("ktc", scene_seed=0, person_seed=1, out=path), path
 
 
 def test_a_ktc_demonstration_ends_with_the_bolt_in_the_hole(ktc_run):
@@ -83,9 +83,9 @@ def test_jerk_measures_of_a_noisy_minimum_jerk_reach():
 def test_both_arms_have_the_same_person_and_only_the_controller_differs():
     """The native arm's person is the KTC arm's: the same draws from the person's stream,
     although the KTC arm read the sensor for its tool calibration first."""
-    ktc = teach("ktc", scene_seed=0, person_seed=7, max_duration=0.5)
-    native = teach("native", scene_seed=0, person_seed=7, max_duration=0.5)
-    other = teach("ktc", scene_seed=0, person_seed=8, max_duration=0.5)
+    ktc = demonstrate("ktc", scene_seed=0, person_seed=7, max_duration=0.5)
+    native = demonstrate("native", scene_seed=0, person_seed=7, max_duration=0.5)
+    other = demonstrate("ktc", scene_seed=0, person_seed=8, max_duration=0.5)
     assert ktc.person == native.person  # same draws, same path: exact
     assert other.person != ktc.person
     assert 0.10 <= ktc.person[0] <= 0.15
@@ -93,7 +93,7 @@ def test_both_arms_have_the_same_person_and_only_the_controller_differs():
 
 
 def test_a_native_demonstration_file_names_its_drive_train(tmp_path):
-    teach("native", scene_seed=0, person_seed=3, out=tmp_path / "native.h5", max_duration=0.3)
+    demonstrate("native", scene_seed=0, person_seed=3, out=tmp_path / "native.h5", max_duration=0.3)
     demo = read_demonstration(tmp_path / "native.h5")
     assert demo.metadata["controller"] == "native"
     assert demo.metadata["sensor_frame"] == "sensor"
@@ -113,7 +113,7 @@ def test_a_model_choice_sets_the_caps_and_the_friction():
 
 def test_the_native_arm_pushes_up_to_the_chosen_cap_and_no_further():
     choice = ModelChoice(friction_scale=1.5, max_force=70.0)
-    run = teach("native", 0, 100, None, 3.0, choice.person(), choice.drive_train())
+    run = demonstrate("native", 0, 100, None, 3.0, choice.person(), choice.drive_train())
     peak = np.linalg.norm(run.hand_forces, axis=1).max()
     assert 60.0 < peak <= 70.0 + 1e-9  # the drive train needs more than 50 N
 
@@ -165,7 +165,7 @@ def test_an_interrupted_demonstration_leaves_the_old_file_as_it_was(ktc_run, tmp
 
     monkeypatch.setattr(SimulatedTeacher, "update", interrupted)
     with pytest.raises(KeyboardInterrupt):
-        teach("ktc", scene_seed=0, person_seed=2, out=path)
+        demonstrate("ktc", scene_seed=0, person_seed=2, out=path)
     assert path.read_bytes() == before
     partial = read_demonstration(path.with_name("good.h5.partial"))
     assert not partial.complete

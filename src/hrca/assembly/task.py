@@ -33,9 +33,12 @@ from hrca.devices import (
     ForceTorqueSensor,
     Gripper,
     RGBDCamera,
+    RGBDFrame,
     Robot,
     RobotMode,
+    RobotState,
     StepSignal,
+    Wrench,
 )
 from hrca.errors import HrcaError, UnreachablePoseError
 from hrca.geometry import Pose, quat_rotate
@@ -45,7 +48,6 @@ from hrca.vision.pipeline import Detector
 log = logging.getLogger(__name__)
 
 
-#: Finds the holes in a frame (the learned or the classical pipeline).
 class Step(enum.Enum):
     """The task's steps, in order, and its two ends."""
 
@@ -56,6 +58,36 @@ class Step(enum.Enum):
     RELEASE = "release"
     DONE = "done"
     FAILED = "failed"
+
+
+#: What the worker must do while each step runs.
+PROMPTS = {
+    Step.WAIT_FOR_BAR: "Place the bar in the stationary gripper, then press the pedal.",
+    Step.LOCALIZE: "Hands off: the camera is looking for the holes.",
+    Step.INSERT: "Keep clear: the robot inserts the bolt.",
+    Step.HOLD: "Add the second bar and the nut, then press the pedal.",
+    Step.RELEASE: "Keep clear: the robot lets go and withdraws.",
+    Step.DONE: "Done: the assembly can be taken out.",
+    Step.FAILED: "The robot holds still.",
+}
+
+
+class TaskObserver:
+    """What a running task reports, as it happens; every method does nothing unless
+    overridden (`hrca.cell.assembly` turns them into events)."""
+
+    def step(self, step: Step, prompt: str) -> None:
+        """The task entered `step`; `prompt` says what the worker must do."""
+
+    def cycle(self, state: RobotState, command: Pose, wrench: Wrench | None) -> None:
+        """One control cycle: what the robot measured, what was commanded, the F/T reading
+        where one was taken."""
+
+    def frame(self, frame: RGBDFrame, detections: HoleDetections, target: int | None) -> None:
+        """The camera's frame, the holes found in it and the target chosen (None: none)."""
+
+    def stopped(self, reason: str) -> None:
+        """A safety stop: the robot backs off or holds because of `reason`."""
 
 
 @dataclass(frozen=True)
@@ -132,8 +164,8 @@ class StepFailedError(HrcaError):
 class AssemblyTask:
     """The task on one cell: robot, wrist sensor, camera, pedal and (optionally) gripper.
 
-    `on_step(step)` is called when each step begins (the twin's simulated worker listens, to
-    press the pedal and put the parts on as a person would).
+    `observer` hears of every step, control cycle, camera frame and safety stop as it
+    happens (default: no one).
     """
 
     def __init__(
@@ -146,14 +178,14 @@ class AssemblyTask:
         skill: Skill,
         gripper: Gripper | None = None,
         settings: TaskSettings | None = None,
-        on_step: Callable[[Step], None] | None = None,
+        observer: TaskObserver | None = None,
     ) -> None:
         self.robot, self.sensor, self.camera, self.pedal = robot, sensor, camera, pedal
         self.gripper = gripper
         self.detector = detector
         self.skill = skill
         self.settings = settings or TaskSettings()
-        self.on_step = on_step or (lambda step: None)
+        self.observer = observer or TaskObserver()
 
     def run(self, hole: int | None = None, rng: np.random.Generator | None = None) -> TaskOutcome:
         """Run the task once, for hole `hole` (None: one of those found, drawn with `rng`)."""
@@ -182,14 +214,14 @@ class AssemblyTask:
             outcome.success = True
             outcome.step = Step.DONE
             outcome.message = f"hole {outcome.hole}: inserted, held and released"
-            self.on_step(Step.DONE)
+            self.observer.step(Step.DONE, PROMPTS[Step.DONE])
         except HrcaError as error:  # StepFailedError and the devices' errors
             self.robot.hold()
             outcome.step = Step.FAILED
             outcome.message = f"{step.value}: {error}"
             self._close(outcome, f"failed: {error}")
             log.warning("assembly failed in %s: %s", step.value, error)
-            self.on_step(Step.FAILED)
+            self.observer.step(Step.FAILED, f"{PROMPTS[Step.FAILED]} {outcome.message}")
         outcome.final_pose = self.robot.state().tool
         return outcome
 
@@ -205,16 +237,19 @@ class AssemblyTask:
             if h.confidence >= self.settings.min_confidence and h.T_base_hole is not None
         }
         if not found:
+            self.observer.frame(frame, detections, None)
             raise StepFailedError("no hole found in the camera's view")
         if hole is None:
             rng = rng or np.random.default_rng()
             hole = int(rng.choice(sorted(found)))
-        elif not detections.numbered:
-            raise StepFailedError(
-                f"the holes seen could not be numbered, so hole {hole} is unknown"
-            )
-        elif hole not in found:
+        elif not detections.numbered or hole not in found:
+            self.observer.frame(frame, detections, None)
+            if not detections.numbered:
+                raise StepFailedError(
+                    f"the holes seen could not be numbered, so hole {hole} is unknown"
+                )
             raise StepFailedError(f"hole {hole} is not visible (found: {sorted(found)})")
+        self.observer.frame(frame, detections, hole)
         outcome.hole = hole
         outcome.T_base_hole = found[hole].T_base_hole
         self._close(outcome, f"{len(found)} holes found; target hole {hole}")
@@ -240,15 +275,20 @@ class AssemblyTask:
             for k in range(len(plan)):
                 state = robot.command(plan.pose(k))
                 wrench = self.sensor.read()
+                self.observer.cycle(state, plan.pose(k), wrench)
                 values = wrench.as_array()
                 times.append(state.time)
                 commanded.append(plan.positions[k])
                 measured.append(state.tool.position)
                 wrenches.append(values)
                 if not np.all(np.isfinite(values)) or wrench.saturated:
+                    self.observer.stopped("the F/T reading is broken (NaN or saturated)")
                     raise StepFailedError("the F/T reading is broken (NaN or saturated)")
                 force = float(np.linalg.norm(values[:3]))
                 if force > s.force_limit:
+                    self.observer.stopped(
+                        f"contact force {force:.1f} N above the {s.force_limit:.0f} N limit"
+                    )
                     self._back_off(T_base_hole, plan.pose(k))
                     raise StepFailedError(
                         f"contact force {force:.1f} N above the {s.force_limit:.0f} N limit; "
@@ -309,6 +349,7 @@ class AssemblyTask:
         start = robot.state().time
         while self.pedal.poll() is None:
             state = robot.command(pose)
+            self.observer.cycle(state, pose, None)
             if every_cycle is not None:
                 every_cycle()
             if state.time - start > self.settings.pedal_timeout:
@@ -330,13 +371,13 @@ class AssemblyTask:
 
     def _follow(self, poses: list[Pose]) -> None:
         for pose in poses:
-            self.robot.command(pose)
+            self.observer.cycle(self.robot.command(pose), pose, None)
 
     def _enter(self, outcome: TaskOutcome, step: Step) -> None:
         outcome.step = step
         outcome.log.append(StepRecord(step.value, self.robot.state().time, float("nan"), ""))
         log.info("assembly step: %s", step.value)
-        self.on_step(step)
+        self.observer.step(step, PROMPTS[step])
 
     def _close(self, outcome: TaskOutcome, message: str) -> None:
         last = outcome.log[-1]

@@ -11,29 +11,12 @@ from typing import Any
 import numpy as np
 
 from hrca.assembly.skill import Skill
-from hrca.assembly.twin import TwinRun, assemble_in_twin
-from hrca.errors import HrcaError
-from hrca.experiments.ktc import teach
+from hrca.cell.twin.assembly import TwinRun, assemble_in_twin
 from hrca.jsonfile import write_json
-from hrca.recording import read_demonstration
 from hrca.vision.pipeline import make_detector
 
 #: Seeds of the trials' scenes start here (the demonstration's scene is seed 0).
 FIRST_TRIAL_SEED = 1000
-
-
-def demonstrate_and_learn(out_dir: Path, scene_seed: int = 0, person_seed: int = 100) -> Skill:
-    """Teach the insertion once with the KTC (the simulated person, scene `scene_seed`),
-    record it to DIR/demo.h5, learn the skill and save it to DIR/skill.json."""
-    out_dir.mkdir(parents=True, exist_ok=True)
-    run = teach("ktc", scene_seed, person_seed, out_dir / "demo.h5")
-    if not run.inserted:
-        raise HrcaError(f"the demonstration did not end inserted (stop: {run.stop})")
-    skill = Skill.from_demonstration(
-        read_demonstration(out_dir / "demo.h5"), source={"file": "demo.h5"}
-    )
-    skill.save(out_dir / "skill.json")
-    return skill
 
 
 def trial_record(run: TwinRun) -> dict[str, Any]:

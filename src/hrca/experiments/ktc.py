@@ -18,48 +18,20 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.signal import butter, filtfilt
 
-from hrca.control.admittance import AdmittanceController, KTCGains, SafetyLimits, Stop
-from hrca.control.gravity import estimate_tool_load
-from hrca.control.motion import move_to
-from hrca.control.teaching import run_teaching
-from hrca.devices import RobotState, Wrench
+from hrca.cell.teaching import open_demonstration
+from hrca.cell.twin.devices import twin_devices
+from hrca.cell.twin.teaching import TWIN_ROBOT, DemonstrationRun, first_motion, teach_in_twin
 from hrca.errors import InvalidInputError
-from hrca.geometry import Pose, quat_exp, quat_multiply
 from hrca.jsonfile import write_json
 from hrca.randomness import Stream, stream
 from hrca.sim.backdrive import BackdriveMode
 from hrca.sim.cell import SimCell
 from hrca.sim.drive_train import DRIVE_TRAIN, DriveTrain
-from hrca.sim.ft_sensor import SimForceTorqueSensor
-from hrca.sim.robot import SimRobot
 from hrca.sim.teacher import SimulatedTeacher, TeacherParams
-from hrca.teaching_session import open_demonstration
 
 CONTROLLERS = ("ktc", "native")
 #: The one simulated person of both arms of the experiment (`TeacherParams`' defaults).
 PERSON = TeacherParams()
-#: Tilts of the tool (rotation vectors [rad], base frame) for the tool-load calibration.
-CALIBRATION_TILTS = ((0.0, 0.0, 0.0), (0.6, 0.0, 0.0), (0.0, 0.6, 0.0), (-0.5, 0.0, 0.4))
-
-
-@dataclass(frozen=True)
-class DemonstrationRun:
-    """One teaching run: times (N,) [s], tool positions (N, 3) [m], the hand's force on the
-    tool (N, 3) [N, base frame], whether the bolt ended in the hole, the stop reason, and
-    the person's draws (reaction delay [s], tremor frequency [Hz])."""
-
-    controller: str
-    times: NDArray
-    positions: NDArray
-    hand_forces: NDArray
-    inserted: bool
-    stop: str
-    person: tuple[float, float] = (0.0, 0.0)
-
-    @property
-    def duration(self) -> float:
-        """Demonstration time [s]: from the first motion to the end of the insertion."""
-        return float(self.times[-1] - self.times[0])
 
 
 #: Low-pass cut-off [Hz] applied to the tool trajectory before differentiating it: above
@@ -87,28 +59,7 @@ def jerk(times: NDArray, positions: NDArray, cutoff_hz: float | None = JERK_CUTO
     return derivative
 
 
-def calibrate_tool_load(robot: SimRobot, sensor: SimForceTorqueSensor):
-    """Hold the tool still in a few orientations, read the sensor, and estimate its weight
-    (`estimate_tool_load`); returns to the start pose."""
-    cell = robot.cell
-    start = robot.state().tool
-    orientations, wrenches = [], []
-    for tilt in CALIBRATION_TILTS:
-        goal = Pose(start.position, quat_multiply(quat_exp(0.5 * np.array(tilt)), start.quaternion))
-        move_to(robot, goal, speed=0.2, settle=60 * robot.period)
-        cell.advance(0.05)
-        readings = []
-        for _ in range(50):
-            cell.step()
-            readings.append(sensor.read().as_array())
-        orientations.append((cell.T_base_sensor()).quaternion)
-        wrenches.append(np.mean(readings, axis=0))
-    move_to(robot, start, speed=0.2, settle=60 * robot.period)
-    load, _ = estimate_tool_load(np.array(orientations), np.array(wrenches))
-    return load
-
-
-def teach(
+def demonstrate(
     controller: str,
     scene_seed: int,
     person_seed: int,
@@ -118,88 +69,74 @@ def teach(
     drive_train: DriveTrain = DRIVE_TRAIN,
 ) -> DemonstrationRun:
     """One demonstration of the insertion into the scene's target hole by the simulated
-    person, with the KTC or in the native teach mode (against `drive_train`); recorded to
-    `out` (HDF5) if given.
+    person, with the KTC (`teach_in_twin`, through a teaching session) or in the native teach
+    mode (against `drive_train`); recorded to `out` (HDF5) if given.
 
-    The person (`person`, drawn from the person seed's own stream) and the F/T sensor's noise
-    (the person seed's sensor stream) are the same whichever controller runs: two calls that
+    The person (drawn from the person seed's own stream) and the F/T sensor's noise (the
+    person seed's sensor stream) are the same whichever controller runs: two calls that
     differ only in `controller` differ only in the controller.
     """
-    if controller not in CONTROLLERS:
-        raise InvalidInputError(f"controller must be one of {CONTROLLERS}, got {controller!r}")
+    if controller == "ktc":
+        return teach_in_twin(scene_seed, person_seed, out, max_duration, person)
+    if controller == "native":
+        return native_demonstration(scene_seed, person_seed, out, max_duration, person, drive_train)
+    raise InvalidInputError(f"controller must be one of {CONTROLLERS}, got {controller!r}")
+
+
+def native_demonstration(
+    scene_seed: int,
+    person_seed: int,
+    out: Path | None = None,
+    max_duration: float = 60.0,
+    person: TeacherParams = PERSON,
+    drive_train: DriveTrain = DRIVE_TRAIN,
+) -> DemonstrationRun:
+    """One demonstration in the robot's native teach mode: servos off, the simulated person
+    back-drives the arm against `drive_train` (no F/T sensor in the loop; its readings are
+    recorded)."""
     cell = SimCell.from_seed(scene_seed)
     hole = cell.scene.hole_poses()[cell.scene.target_hole]
+    devices = twin_devices(cell, person_seed, camera=False)
     times, positions, forces = [], [], []
-    with contextlib.ExitStack() as devices:
-        robot = devices.enter_context(SimRobot(cell))
-        sensor = devices.enter_context(
-            SimForceTorqueSensor(cell, stream(person_seed, Stream.FT_NOISE))
-        )
+    with contextlib.ExitStack() as stack:
+        stack.enter_context(devices)
+        robot, sensor = devices.robot, devices.sensor
         cell.advance(0.1)
-        ktc = AdmittanceController(KTCGains(), SafetyLimits(), robot.period, sensor.T_tool_sensor)
-        if controller == "ktc":
-            ktc.set_load(calibrate_tool_load(robot, sensor))
-            ktc.tare(sensor.read().as_array(), robot.state().tool)
         hand = SimulatedTeacher(
             cell, robot.state().tool, hole, stream(person_seed, Stream.PERSON), person
         )
         writer = None
         if out is not None:  # closed complete at the end, left unfinished beside on an error
-            writer = devices.enter_context(
-                open_demonstration(
-                    out,
-                    "MELFA RV-5AS-D (MuJoCo twin)",
-                    sensor,
-                    ktc if controller == "ktc" else drive_train,
-                    hole,
-                )
+            writer = stack.enter_context(
+                open_demonstration(out, TWIN_ROBOT, sensor, drive_train, hole)
             )
-
-        def record(state: RobotState, wrench: Wrench, commanded: Pose, compensated) -> None:
-            times.append(state.time)
-            positions.append(state.tool.position.copy())
-            forces.append(hand.hand_force())
-            if writer is not None:
-                writer.append(
-                    state.time, state.tool, state.joints, wrench.as_array(), compensated, commanded
-                )
-
-        if controller == "ktc":
-
-            def on_cycle(state, wrench, step) -> bool:
+        with BackdriveMode(cell, drive_train):
+            start = cell.time
+            while not hand.done and cell.time - start < max_duration:
                 hand.update()
-                record(state, wrench, step.command, step.wrench)
-                return hand.done
-
-            stop = run_teaching(robot, sensor, ktc, on_cycle, max_duration).stop
-        else:
-            stop = Stop.NONE
-            with BackdriveMode(cell, drive_train):
-                start = cell.time
-                while not hand.done and cell.time - start < max_duration:
-                    hand.update()
-                    cell.advance(robot.period)
-                    state = robot.state()
-                    record(state, sensor.read(), state.tool, np.zeros(6))
+                cell.advance(robot.period)
+                state = robot.state()
+                times.append(state.time)
+                positions.append(state.tool.position.copy())
+                forces.append(hand.hand_force())
+                if writer is not None:
+                    wrench = sensor.read().as_array()
+                    writer.append(
+                        state.time, state.tool, state.joints, wrench, np.zeros(6), state.tool
+                    )
         hand.release()
         if writer is not None:
             writer.event(cell.time, "stop")
-    moving = _first_motion(np.array(positions))
+    moving = first_motion(np.array(positions))
     return DemonstrationRun(
-        controller,
+        "native",
         np.array(times)[moving:],
         np.array(positions)[moving:],
         np.array(forces)[moving:],
         hand.done,
-        stop.name or "NONE",
+        "NONE",
         (hand.delay, hand.tremor_frequency),
     )
-
-
-def _first_motion(positions: NDArray, threshold: float = 0.001) -> int:
-    """Index of the first sample more than `threshold` [m] from the first."""
-    moved = np.linalg.norm(positions - positions[0], axis=1) > threshold
-    return max(0, int(np.argmax(moved)) - 1) if moved.any() else 0
 
 
 @dataclass(frozen=True)
@@ -290,7 +227,7 @@ def compare(
         rows, inserted, stops = [], [], []
         for i in range(n_demos):
             out = None if out_dir is None else out_dir / f"{controller}_{i}.h5"
-            run = teach(
+            run = demonstrate(
                 controller,
                 scene_seed,
                 100 + i,
@@ -348,7 +285,7 @@ def teaching_experiment(
         ]
     write_json(out_dir / "results.json", results)
     (out_dir / "report.md").write_text(report(results), encoding="utf-8")
-    first = teach("ktc", scene_seed, 100)
+    first = demonstrate("ktc", scene_seed, 100)
     plot_forces(first, out_dir / "ktc_forces.png")
     return results
 

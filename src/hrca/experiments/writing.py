@@ -18,12 +18,12 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from hrca.cell.twin.devices import calibrate_tool_load
 from hrca.control.admittance import AdmittanceController, KTCGains, SafetyLimits
 from hrca.control.motion import move_to
 from hrca.control.teaching import run_teaching
 from hrca.devices import RobotMode
 from hrca.errors import InvalidInputError
-from hrca.experiments.ktc import calibrate_tool_load
 from hrca.geometry import Pose
 from hrca.jsonfile import write_json
 from hrca.profiles import smoothstep

@@ -6,19 +6,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from hrca.cell.config import load_cell_config
+from hrca.cell.devices import build_controller, build_devices
 from hrca.control.admittance import ControlFrame, KTCGains
 from hrca.errors import FileFormatError
-from hrca.hardware.cell_config import (
-    build_camera,
-    build_controller,
-    build_gripper,
-    build_robot,
-    build_sensor,
-    load_cell_config,
-)
 from hrca.hardware.melfa import ControllerType, MelfaRobot
+from hrca.hardware.melfa_config import MelfaConfig
 from hrca.hardware.melfa_hand import HandSignals, MelfaGripper
 from hrca.hardware.netft import NetFTSensor
+from hrca.hardware.netft_config import NetFTConfig
+from hrca.hardware.realsense import RealSenseCamera
 
 EXAMPLE = Path(__file__).parents[2] / "configs" / "cell.example.toml"
 
@@ -31,27 +28,34 @@ def write(tmp_path: Path, old: str, new: str) -> Path:
     return path
 
 
-def test_the_example_loads_and_builds():
+def test_the_example_loads_and_builds(monkeypatch):
     config = load_cell_config(EXAMPLE)
-    assert config.robot.controller is ControllerType.CR800
-    assert config.robot.joint_limits[0] == pytest.approx((-np.radians(240), np.radians(240)))
-    assert config.force_torque.kind == "netft"
-    np.testing.assert_allclose(config.force_torque.T_tool_sensor.position, [0, 0, -0.12])
-    assert config.tool.load().mass == 0.95
+    robot = config.device("robot")
+    assert isinstance(robot, MelfaConfig)
+    assert robot.controller is ControllerType.CR800
+    assert robot.joint_limits[0] == pytest.approx((-np.radians(240), np.radians(240)))
+    sensor = config.device("force_torque")
+    assert isinstance(sensor, NetFTConfig)
+    np.testing.assert_allclose(sensor.T_tool_sensor.position, [0, 0, -0.12])
+    assert config.tool.mass == 0.95
     assert config.ktc == KTCGains(frame=ControlFrame.BASE)
     assert config.safety.max_age == 0.02
-    assert config.camera.serial == "123456789012"
-    assert config.pedal.key == "KEY_B"
-    assert config.gripper == HandSignals(900, 901, 900, 901, 2.0)
-    robot = build_robot(config)
-    assert isinstance(robot, MelfaRobot)
-    assert robot.period == 0.0035
-    assert isinstance(build_sensor(config), NetFTSensor)
-    assert build_camera(config).serial == "123456789012"
-    assert build_controller(config).period == 0.0035
-    gripper = build_gripper(config, robot)
-    assert isinstance(gripper, MelfaGripper)
-    assert gripper.signals is config.gripper
+    assert config.device("camera").serial == "123456789012"
+    assert config.device("pedal").key == "KEY_B"
+    assert config.device("gripper").signals == HandSignals(900, 901, 900, 901, 2.0)
+    # Built by kind, in role order; the pedal's device is not there, so it is stubbed.
+    monkeypatch.setattr("hrca.hardware.pedal.EvdevPedal.open", lambda *a: "pedal")
+    devices = build_devices(config)
+    assert isinstance(devices.robot, MelfaRobot)
+    assert devices.robot.period == 0.0035
+    assert isinstance(devices.sensor, NetFTSensor)
+    assert isinstance(devices.camera, RealSenseCamera)
+    assert devices.camera.serial == "123456789012"
+    assert devices.pedal == "pedal"
+    assert isinstance(devices.gripper, MelfaGripper)
+    assert devices.gripper.signals is config.device("gripper").signals
+    controller = build_controller(devices, config.ktc, config.safety, config.tool)
+    assert controller.period == 0.0035
 
 
 def test_optional_sections_and_relative_recordings(tmp_path):
@@ -61,10 +65,20 @@ def test_optional_sections_and_relative_recordings(tmp_path):
     path = tmp_path / "cell.toml"
     path.write_text(text)
     config = load_cell_config(path)
-    assert config.pedal is None
-    assert config.gripper is None
-    assert build_gripper(config, build_robot(config)) is None
-    assert config.camera.recording == tmp_path / "rec" / "session.db3"
+    assert config.device("pedal") is None
+    assert config.device("gripper") is None
+    devices = build_devices(config)
+    assert devices.pedal is None
+    assert devices.gripper is None
+    assert config.device("camera").recording == tmp_path / "rec" / "session.db3"
+
+
+def test_a_kind_names_the_driver_that_reads_the_table(tmp_path):
+    path = write(tmp_path, "[robot]\n", '[robot]\nkind = "ur5"\n')
+    with pytest.raises(
+        FileFormatError, match=r"robot\.kind: expected one of \['melfa'\], got 'ur5'"
+    ):
+        load_cell_config(path)
 
 
 def test_a_controller_sensor_needs_its_port(tmp_path):
@@ -140,7 +154,7 @@ def test_a_controller_sensor_needs_its_port(tmp_path):
         (
             'kind = "netft"',
             'kind = "ati"',
-            "force_torque.kind: expected one of 'netft', 'controller', got 'ati'",
+            "force_torque.kind: expected one of ['controller', 'netft'], got 'ati'",
         ),
         (
             "counts_per_force = 1000000.0",

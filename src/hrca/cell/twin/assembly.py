@@ -1,6 +1,7 @@
-"""One assembly in the MuJoCo twin: a randomised bar placement, the simulated worker on the
-pedal and the parts, the simulated camera and the chosen detector in the loop, and the
-ground truth to score the run against (never given to the task)."""
+"""One assembly in the MuJoCo twin, through the same `AssemblySession` as on the real cell: a
+randomised bar placement, the simulated worker on the pedal and the parts, the simulated
+camera and the chosen detector in the loop, and the ground truth to score the run against
+(never given to the task)."""
 
 from __future__ import annotations
 
@@ -10,15 +11,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hrca.assembly.skill import Skill
-from hrca.assembly.task import AssemblyTask, TaskOutcome, TaskSettings
+from hrca.assembly.task import TaskOutcome, TaskSettings
+from hrca.cell.assembly import AssemblySession
+from hrca.cell.events import EventBus, StepChanged
+from hrca.cell.twin.devices import twin_devices
 from hrca.geometry import quat_rotate
 from hrca.randomness import Stream, stream
-from hrca.sim.camera import SimRGBDCamera
 from hrca.sim.cell import SimCell
-from hrca.sim.ft_sensor import SimForceTorqueSensor
-from hrca.sim.gripper import SimGripper
 from hrca.sim.pedal import SimStepSignal
-from hrca.sim.robot import SimRobot
 from hrca.sim.scene import PlacementRanges, sample_scene
 from hrca.sim.worker import SimulatedWorker
 from hrca.vision.pipeline import Detector
@@ -49,32 +49,24 @@ def assemble_in_twin(
     hole: int | None = None,
     settings: TaskSettings | None = None,
     ranges: PlacementRanges | None = None,
+    events: EventBus | None = None,
 ) -> TwinRun:
-    """Place the bar from `seed` (within `ranges`), run the task for `hole` (None: at random,
-    drawn from the seed) and score it against the scene's ground truth. The sensor's noise,
-    the camera's noise and the hole choice each draw from their own stream of the seed."""
+    """Place the bar from `seed` (within `ranges`), run an `AssemblySession` for `hole` (None:
+    at random, drawn from the seed) with the simulated worker listening to its steps, and
+    score it against the scene's ground truth. The sensor's noise, the camera's noise and the
+    hole choice each draw from their own stream of the seed; the session publishes on
+    `events` (a new bus by default)."""
     scene = sample_scene(seed, ranges)
     cell = SimCell(scene)
-    with (
-        SimRobot(cell) as robot,
-        SimForceTorqueSensor(cell, stream(seed, Stream.FT_NOISE)) as sensor,
-        SimRGBDCamera(cell, stream(seed, Stream.CAMERA_NOISE)) as camera,
-        SimStepSignal(cell) as pedal,
-        SimGripper(robot) as gripper,
-    ):
-        worker = SimulatedWorker(cell, pedal)
-        task = AssemblyTask(
-            robot,
-            sensor,
-            camera,
-            pedal,
-            detector,
-            skill,
-            gripper,
-            settings=settings,
-            on_step=lambda step: worker.on_step(step.value),
+    devices = twin_devices(cell, seed)
+    with devices:
+        assert isinstance(devices.pedal, SimStepSignal)
+        worker = SimulatedWorker(cell, devices.pedal)
+        session = AssemblySession(devices, detector, skill, settings, events)
+        session.events.subscribe(
+            lambda event: worker.on_step(event.step) if isinstance(event, StepChanged) else None
         )
-        outcome = task.run(hole, stream(seed, Stream.HOLE_CHOICE))
+        outcome = session.run(hole, stream(seed, Stream.HOLE_CHOICE))
         bolt_tip, released = cell.bolt_pose().position, not cell.bolt_held
     yaw = float(
         np.degrees(2.0 * np.arctan2(scene.T_base_bar.quaternion[3], scene.T_base_bar.quaternion[0]))

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from hrca.assembly.task import Step, TaskSettings
-from hrca.assembly.twin import assemble_in_twin
+from hrca.cell.twin.assembly import assemble_in_twin
 from hrca.geometry import Pose
 from hrca.sim.scene import PlacementRanges
 from hrca.vision.localize import HoleDetections, HoleEstimate
@@ -103,7 +103,7 @@ def test_the_force_limit_backs_off_and_holds(skill):
 
 def test_a_pedal_timeout_holds(skill):
     """Nobody presses the pedal once the bolt is held."""
-    from hrca.assembly import twin
+    from hrca.cell.twin import assembly as twin
 
     class Idle(twin.SimulatedWorker):
         def on_step(self, step):

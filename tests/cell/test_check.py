@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
+from hrca.cell.check import check_cell
+from hrca.cell.config import load_cell_config
 from hrca.cli import app
-from hrca.hardware.cell_config import load_cell_config
-from hrca.hardware.check import check_cell
 
 CELL = """
 version = 1
@@ -72,7 +72,7 @@ def test_check_reads_the_hand_without_moving_it(tmp_path, fake_melfa, fake_netft
     path.write_text(cell.format(robot_port=fake_melfa.port, ft_port=fake_netft.port))
     gripper = check_cell(load_cell_config(path))[-1]
     assert gripper.ok
-    assert gripper.message == "hand check inputs [901] read: not closed"
+    assert gripper.message == "hand with check inputs [901]: not closed"
     assert fake_melfa.outputs == {}
 
 

@@ -1,0 +1,95 @@
+"""Sessions on the real cell of a cell file: its devices built, the KTC compiled before any
+link opens, connected in order, the session run, everything closed again."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from hrca.assembly.skill import Skill
+from hrca.assembly.task import TaskOutcome, TaskSettings
+from hrca.cell.assembly import AssemblySession
+from hrca.cell.config import CellConfig
+from hrca.cell.devices import CellDevices, build_controller, build_devices
+from hrca.cell.events import EventBus, Message
+from hrca.cell.teaching import TeachingSession
+from hrca.control.teaching import TeachingOutcome
+from hrca.devices import Clock
+from hrca.errors import HrcaError
+from hrca.geometry import Pose
+from hrca.vision.pipeline import Detector
+
+
+def _robot_name(config: CellConfig) -> str:
+    robot = config.device("robot")
+    return robot.describe() if robot is not None else "robot"
+
+
+def holes_before_teaching(
+    devices: CellDevices, detector: Detector, events: EventBus | None = None
+) -> list[Pose]:
+    """The holes (T_base_hole) the camera finds, with only the camera connected (no link is
+    open while the detector runs); none where the cell has no camera."""
+    if devices.camera is None:
+        return []
+    with devices.camera:
+        found = detector(devices.camera.capture())
+    holes = [h.T_base_hole for h in found.holes if h.T_base_hole is not None]
+    if events is not None:
+        text = f"{len(holes)} holes found before teaching"
+        events.publish(Message(devices.clock.now(), "info", text))
+    return holes
+
+
+def teach_on_cell(
+    config: CellConfig,
+    out: Path,
+    detector: Detector | None = None,
+    events: EventBus | None = None,
+    clock: Clock | None = None,
+) -> TeachingOutcome:
+    """One demonstration on the cell of `config`, recorded to `out`: the holes found first
+    (with `detector`, where the cell has a camera), then pedal to start (hands off) and pedal
+    to end (`TeachingSession`).
+
+    Raises
+    ------
+    HrcaError
+        If the cell has no pedal, a device fails, or the pedal is not pressed in time.
+    """
+    devices = build_devices(config, clock)
+    if devices.pedal is None:
+        raise HrcaError(f"{config.path}: teaching on the cell needs a [pedal]")
+    controller = build_controller(devices, config.ktc, config.safety, config.tool)
+    session = TeachingSession(devices, controller, out, _robot_name(config), events)
+    holes = [] if detector is None else holes_before_teaching(devices, detector, session.events)
+    camera, devices.camera = devices.camera, None  # done with it: not connected again
+    try:
+        with devices:
+            return session.run(holes)
+    finally:
+        devices.camera = camera
+
+
+def assemble_on_cell(
+    config: CellConfig,
+    skill: Skill,
+    detector: Detector,
+    hole: int | None = None,
+    settings: TaskSettings | None = None,
+    events: EventBus | None = None,
+    clock: Clock | None = None,
+) -> TaskOutcome:
+    """One assembly on the cell of `config` (`AssemblySession`): pedal, localise, insert,
+    hold, release; the target `hole`, or one of those found (None).
+
+    Raises
+    ------
+    HrcaError
+        If the cell lacks a camera or a pedal, or a device cannot be connected.
+    """
+    devices = build_devices(config, clock)
+    session = AssemblySession(devices, detector, skill, settings, events)
+    with devices:
+        return session.run(hole, np.random.default_rng())

@@ -1,0 +1,187 @@
+"""A teaching session on any cell (the real one through `hrca.hardware`, or the twin): a person
+hand-guides the robot with the KTC, the pedal starts and ends the recording, and every cycle
+goes to the demonstration file and the event stream as it happens."""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from hrca.cell.devices import CellDevices
+from hrca.cell.events import CycleSample, EventBus, SafetyStop, SessionEnded, StepChanged
+from hrca.control.admittance import AdmittanceController, KTCStep, Stop
+from hrca.control.teaching import TeachingOutcome, run_teaching
+from hrca.devices import ForceTorqueSensor, RobotState, Wrench
+from hrca.errors import HrcaError
+from hrca.geometry import Pose
+from hrca.recording import DemonstrationWriter
+from hrca.sim.drive_train import DriveTrain
+
+
+def open_demonstration(
+    out: Path,
+    robot_name: str,
+    sensor: ForceTorqueSensor,
+    controller: AdmittanceController | DriveTrain,
+    T_base_hole: Pose | None = None,
+) -> DemonstrationWriter:
+    """The demonstration file of one teaching run, described the same way by every writer:
+    with the KTC its gains and its control frame, in the native teach mode the drive train's
+    model as the gains; the sensor's frame and `T_tool_sensor` from `sensor`."""
+    if isinstance(controller, AdmittanceController):
+        gains = controller.gains
+        kind, frame = "ktc", gains.frame.name.lower()
+        described = {"stiffness": gains.stiffness, "accommodation": gains.accommodation}
+    else:
+        kind, frame = "native", "base"
+        described = {
+            name: getattr(controller, name)
+            for name in ("coulomb", "viscous", "gear_ratio", "rotor_inertia")
+        }
+    return DemonstrationWriter(
+        out,
+        robot=robot_name,
+        controller=kind,
+        gains=described,
+        T_tool_sensor=sensor.T_tool_sensor,
+        sensor_frame="sensor",
+        control_frame=frame,
+        T_base_hole=T_base_hole,
+        overwrite=True,
+    )
+
+
+#: The steps of a teaching session and what the person must do in each.
+PROMPTS = {
+    "wait_for_start": "Hands off the tool, then press the pedal to start teaching.",
+    "teaching": "Guide the tool through the insertion; press the pedal to end.",
+    "done": "Recorded.",
+    "failed": "The robot holds still.",
+}
+SESSION = "teaching"
+
+
+class TeachingSession:
+    """One demonstration on `devices`, real or twin: a person hand-guides the robot with the
+    KTC; the pedal starts and ends the recording; every cycle goes to the demonstration file
+    as it happens, and to the event stream.
+
+    Parameters
+    ----------
+    devices : CellDevices
+        Robot, sensor and pedal (connected when `run` is called).
+    controller : AdmittanceController
+        The KTC (its core is compiled here, before any link is opened).
+    out : Path, optional
+        The demonstration file (HDF5) to write (None: record nothing, e.g. in an experiment
+        that only measures).
+    robot_name : str
+        The robot as the file names it.
+    events : EventBus, optional
+        Where to publish (a new bus by default).
+    start_timeout, max_duration : float
+        Longest wait for the first press, and longest demonstration [s].
+    on_cycle : callable, optional
+        Called every cycle with (state, wrench, KTC step) after the sample is recorded (the
+        twin's simulated teacher moves there).
+    """
+
+    def __init__(
+        self,
+        devices: CellDevices,
+        controller: AdmittanceController,
+        out: Path | None,
+        robot_name: str,
+        events: EventBus | None = None,
+        start_timeout: float = 120.0,
+        max_duration: float = 300.0,
+        on_cycle: Callable[[RobotState, Wrench, KTCStep], None] | None = None,
+    ) -> None:
+        if devices.pedal is None:
+            raise HrcaError("teaching needs a pedal; the cell has none")
+        self.devices, self.controller = devices, controller
+        self.out, self.robot_name = (None if out is None else Path(out)), robot_name
+        self.events = events or EventBus()
+        self.start_timeout, self.max_duration = start_timeout, max_duration
+        self.on_cycle = on_cycle
+        idle = Pose([0.5, 0.0, 0.5])  # compile the KTC's core now, not in the first cycle
+        controller.reset(idle)
+        controller.step(idle, np.zeros(6), 0.0, False)
+
+    def run(self, holes: Sequence[Pose] = ()) -> TeachingOutcome:
+        """Wait (up to `start_timeout`) for a press with no one touching the tool, tare there,
+        then teach until the next press (or a stop, or `max_duration`). `holes` (T_base_hole)
+        are the holes found before teaching: the one nearest the tool's tip at the end is
+        stored as the demonstrated hole.
+
+        Raises
+        ------
+        HrcaError
+            If the pedal is not pressed within `start_timeout`.
+        """
+        robot, sensor, pedal = self.devices.robot, self.devices.sensor, self.devices.pedal
+        assert pedal is not None
+        self._step("wait_for_start")
+        if pedal.wait(self.start_timeout) is None:
+            message = f"no pedal press within {self.start_timeout:.0f} s: teaching not started"
+            self._end(False, message)
+            raise HrcaError(message)
+        state = robot.state()
+        self.controller.tare(sensor.read().as_array(), state.tool)
+        recording = (
+            contextlib.nullcontext()
+            if self.out is None
+            else open_demonstration(self.out, self.robot_name, sensor, self.controller)
+        )
+        with recording as writer:
+            if writer is not None:
+                writer.event(state.time, "pedal")
+            self._step("teaching")
+
+            def cycle(state: RobotState, wrench: Wrench, step: KTCStep) -> bool:
+                if writer is not None:
+                    writer.append(
+                        state.time,
+                        state.tool,
+                        state.joints,
+                        wrench.as_array(),
+                        step.wrench,
+                        step.command,
+                    )
+                self.events.publish(CycleSample(state.time, state, step.command, wrench))
+                if self.on_cycle is not None:
+                    self.on_cycle(state, wrench, step)
+                press = pedal.poll()
+                if press is not None and writer is not None:
+                    writer.event(press.time, "pedal")
+                return press is not None
+
+            outcome = run_teaching(robot, sensor, self.controller, cycle, self.max_duration)
+            end = robot.state()
+            if outcome.stop is not Stop.NONE:
+                self.events.publish(SafetyStop(end.time, f"the KTC stopped: {outcome.stop.name}"))
+            if writer is not None:
+                if outcome.stop is not Stop.NONE:
+                    writer.event(end.time, f"stop:{outcome.stop.name}")
+                if holes:
+                    tip = end.tool.position
+                    nearest = min(holes, key=lambda h: float(np.linalg.norm(h.position - tip)))
+                    writer.set_hole(nearest)
+        stopped = outcome.stop is not Stop.NONE
+        self._step("failed" if stopped else "done")
+        self._end(
+            not stopped,
+            f"{outcome.cycles} cycles ({outcome.duration:.1f} s) taught"
+            + ("" if self.out is None else f", recorded to {self.out}")
+            + (f"; stopped: {outcome.stop.name}" if stopped else ""),
+        )
+        return outcome
+
+    def _step(self, step: str) -> None:
+        self.events.publish(StepChanged(self.devices.clock.now(), SESSION, step, PROMPTS[step]))
+
+    def _end(self, success: bool, message: str) -> None:
+        self.events.publish(SessionEnded(self.devices.clock.now(), SESSION, success, message))

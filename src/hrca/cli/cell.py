@@ -1,0 +1,285 @@
+"""The commands that run the collaborative task, in the twin or on the real cell: demo,
+teach, learn, assemble, check, detect."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.table import Table
+from rich.text import Text
+
+from hrca.cli.app import (
+    Backend,
+    CellFile,
+    app,
+    checked,
+    clean_errors,
+    console,
+    live_duration,
+    print_error,
+)
+from hrca.cli.tables import twin_table
+from hrca.errors import HrcaError
+
+
+@app.command()
+def demo(
+    out: Annotated[Path, typer.Option(help="Folder for the demonstration, skill and runs.")] = Path(
+        "out"
+    ),
+    runs: Annotated[int, typer.Option(min=1, max=50, help="Assembly runs after teaching.")] = 3,
+    detector: Annotated[
+        str, typer.Option(help="learned (shipped model) or classical.")
+    ] = "learned",
+    seed: Annotated[int, typer.Option(min=0, help="First scene seed of the runs.")] = 1,
+) -> None:
+    """The whole story in the twin: teach once with the KTC, learn the skill, then assemble
+    with the bar placed at random and a random hole, the camera and the pedal in the loop."""
+    from hrca.assembly.run_folder import write_run
+    from hrca.cell.twin.assembly import assemble_in_twin
+    from hrca.cell.twin.teaching import demonstrate_and_learn
+    from hrca.vision.pipeline import make_detector
+
+    with clean_errors():
+        with console.status("1/3 teaching: the simulated worker guides the robot (KTC)"):
+            skill = demonstrate_and_learn(out)
+        console.print(
+            f"Taught and learned: {skill.source['duration_s']:.1f} s demonstration → "
+            f"{out / 'skill.json'}"
+        )
+        with console.status("2/3 loading the hole detector"):
+            find_holes = make_detector(detector)
+        done = []
+        with console.status("3/3 assembling") as status:
+            for i in range(runs):
+                status.update(f"3/3 assembling: run {i + 1} of {runs}")
+                run = assemble_in_twin(skill, seed + i, find_holes)
+                write_run(out / f"run_{i}", run.outcome, {"scene_seed": run.seed})
+                done.append(run)
+    console.print(twin_table(f"{runs} assemblies in the twin ({detector} detector)", done))
+    ok = sum(run.outcome.success for run in done)
+    console.print(f"{ok}/{runs} assembled. Run folders: {out}/run_*/ (run.json, insertion.png)")
+
+
+@app.command()
+def learn(
+    demonstration: Annotated[Path, typer.Argument(help="Demonstration file (HDF5).")],
+    out: Annotated[Path, typer.Option(help="Skill file to write (JSON).")] = Path("skill.json"),
+    n_basis: Annotated[int, typer.Option(min=6, help="Basis functions per dimension.")] = 60,
+    allow_incomplete: Annotated[
+        bool,
+        typer.Option(help="Learn from a recording that never finished (complete = 0)."),
+    ] = False,
+) -> None:
+    """Learn the insertion skill (pose DMP in the hole's frame) from one demonstration."""
+    from hrca.assembly.skill import Skill
+    from hrca.files import refuse_same_file
+    from hrca.recording import read_demonstration
+
+    with clean_errors():
+        refuse_same_file(out, demonstration, "the demonstration")
+        demo = read_demonstration(demonstration)
+        skill = Skill.from_demonstration(
+            demo, n_basis, {"file": str(demonstration)}, allow_incomplete
+        )
+        skill.save(out)
+    seconds = float(demo.times[-1] - demo.times[0])
+    console.print(
+        f"Learned from {demonstration}: {len(demo)} samples ({seconds:.1f} s) in the file, "
+        f"{skill.source['samples']} kept after trimming the rests at both ends "
+        f"({skill.source['duration_s']:.1f} s of motion). Skill: {out}"
+    )
+
+
+@app.command()
+def assemble(
+    skill_path: Annotated[Path, typer.Option("--skill", help="Skill file (JSON).")],
+    hole: Annotated[str, typer.Option(help="Target hole: 0, 1, 2 or random.")] = "random",
+    backend: Backend = "sim",
+    config: CellFile = None,
+    seed: Annotated[int, typer.Option(min=0, help="Scene seed (bar placement) in the twin.")] = 1,
+    detector: Annotated[str, typer.Option(help="learned or classical.")] = "learned",
+    out: Annotated[Path, typer.Option(help="Run folder.")] = Path("out/assembly"),
+) -> None:
+    """One assembly: pedal, localise, insert, hold, release."""
+    from hrca.assembly.run_folder import write_run
+    from hrca.assembly.skill import Skill
+    from hrca.cell.twin.assembly import assemble_in_twin
+    from hrca.vision.pipeline import make_detector
+
+    with clean_errors():
+        if backend not in ("sim", "melfa"):
+            raise HrcaError(f"backend must be 'sim' or 'melfa', got {backend!r}")
+        if backend == "melfa" and config is None:
+            raise HrcaError("--backend melfa needs --config cell.toml")
+        if hole != "random" and hole not in ("0", "1", "2"):
+            raise HrcaError(f"hole must be 0, 1, 2 or random, got {hole!r}")
+        skill = Skill.load(skill_path)
+        target = None if hole == "random" else int(hole)
+        find_holes = make_detector(detector)
+        if backend == "melfa":
+            from hrca.cell.config import load_cell_config
+            from hrca.cell.events import EventBus
+            from hrca.cell.real import assemble_on_cell
+            from hrca.cli.progress import print_event
+
+            assert config is not None
+            events = EventBus()
+            events.subscribe(print_event)
+            outcome = assemble_on_cell(
+                load_cell_config(config), skill, find_holes, target, events=events
+            )
+            write_run(out, outcome, {"cell": str(config)})
+            console.print(f"{outcome.message}. Run folder: {out}")
+            if not outcome.success:
+                raise typer.Exit(1)
+            return
+        with console.status("assembling"):
+            run = assemble_in_twin(skill, seed, find_holes, target)
+        write_run(out, run.outcome, {"scene_seed": seed})
+    console.print(twin_table("Assembly in the twin", [run]))
+    console.print(f"Run folder: {out}")
+    if not run.outcome.success:
+        raise typer.Exit(1)
+
+
+def _teach_on_cell(config_path: Path, out: Path) -> None:
+    """Teach on the real cell of `config_path`: the holes found first (learned detector, if
+    the cell has a camera), pedal to start (hands off), pedal to end."""
+    from hrca.cell.config import load_cell_config
+    from hrca.cell.events import EventBus
+    from hrca.cell.real import teach_on_cell
+    from hrca.cli.progress import print_event
+    from hrca.vision.pipeline import make_detector
+
+    config = load_cell_config(config_path)
+    events = EventBus()
+    events.subscribe(print_event)
+    detector = make_detector("learned") if config.device("camera") is not None else None
+    teach_on_cell(config, out, detector, events)
+
+
+@app.command()
+def teach(
+    out: Annotated[Path, typer.Option(help="Demonstration file to write (HDF5).")],
+    controller: Annotated[
+        str, typer.Option(help="ktc (admittance) or native (teach mode; sim only).")
+    ] = "ktc",
+    backend: Backend = "sim",
+    config: CellFile = None,
+    seed: Annotated[int, typer.Option(min=0, help="Scene seed (bar placement).")] = 0,
+    person: Annotated[int, typer.Option(min=0, help="Seed of the simulated person.")] = 1,
+) -> None:
+    """Record one demonstration of the insertion: in the twin the simulated person pushes; on
+    the real cell a person does, between two pedal presses."""
+    from hrca.experiments.ktc import demonstrate, measures
+
+    with clean_errors():
+        if backend == "melfa":
+            if config is None or controller != "ktc":
+                raise HrcaError("--backend melfa needs --config cell.toml and --controller ktc")
+            _teach_on_cell(config, out)
+            return
+        if backend != "sim":
+            raise HrcaError(f"backend must be 'sim' or 'melfa', got {backend!r}")
+        with console.status(f"teaching with {controller}"):
+            run = demonstrate(controller, seed, person, out)
+    figures = measures(run)
+    console.print(
+        f"{'Inserted' if run.inserted else 'Not inserted'} after {figures['time_s']:.2f} s; "
+        f"peak hand force {figures['peak_force_n']:.1f} N, jerk norm {figures['jerk_norm']:.2f} "
+        f"m/s³; stop: {run.stop}. Written to {out}"
+    )
+
+
+@app.command()
+def check(
+    config: Annotated[Path, typer.Option(help="Cell file (TOML).")],
+) -> None:
+    """Connect to each device of a real cell in turn and report what works."""
+    from hrca.cell.check import check_cell
+    from hrca.cell.config import load_cell_config
+
+    try:
+        reports = check_cell(load_cell_config(config))
+    except HrcaError as error:
+        print_error(error)
+        raise typer.Exit(1) from error
+    table = Table(title=f"Devices of {config}")
+    table.add_column("device")
+    table.add_column("ok")
+    for column in ("message", "figures"):  # paths and addresses folded, never cut
+        table.add_column(column, overflow="fold")
+    for report in reports:
+        figures = ", ".join(f"{k} {v:.4g}" for k, v in report.figures.items())
+        ok = Text("yes") if report.ok else Text("no", style="red")
+        table.add_row(report.name, ok, report.message, figures)
+    console.print(table)
+    if not all(report.ok for report in reports):
+        raise typer.Exit(1)
+
+
+@app.command()
+def detect(
+    backend: Annotated[str, typer.Option(help="Only 'sim' (the MuJoCo twin) so far.")] = "sim",
+    seed: Annotated[int, typer.Option(min=0, help="Scene seed (bar placement).")] = 0,
+    live: Annotated[bool, typer.Option(help="Track while the worker moves the bar.")] = False,
+    duration: Annotated[
+        float,
+        typer.Option(callback=checked(live_duration), help="Length of the live run [s], ≤ 600."),
+    ] = 5.0,
+    detector: Annotated[str, typer.Option(help="learned or classical.")] = "learned",
+    out: Annotated[Path, typer.Option(help="Folder for the overlay image.")] = Path("out/detect"),
+) -> None:
+    """Hole poses in a camera frame (with an overlay image), or tracked at the detector's
+    rate while the bar is carried about (--live)."""
+    from PIL import Image
+
+    from hrca.experiments.tracking import detect_frame, track_handover
+    from hrca.randomness import Stream, stream
+    from hrca.sim.camera import SimRGBDCamera
+    from hrca.sim.cell import SimCell
+    from hrca.vision.overlay import draw_detections
+    from hrca.vision.pipeline import make_detector
+
+    with clean_errors():
+        if backend != "sim":
+            raise HrcaError(f"backend {backend!r} is not available for detect; use 'sim'")
+        find_holes = make_detector(detector)
+        cell = SimCell.from_seed(seed)
+        out.mkdir(parents=True, exist_ok=True)
+        with SimRGBDCamera(cell, stream(seed, Stream.CAMERA_NOISE)) as camera:
+            if live:
+                with console.status("tracking while the bar is carried"):
+                    result = track_handover(cell, camera, find_holes, duration)
+                shot = result.last
+            else:
+                shot = detect_frame(cell, camera, find_holes)
+        Image.fromarray(draw_detections(shot.frame, shot.detections)).save(out / "overlay.png")
+    table = Table(title=f"Holes found ({detector}), base frame")
+    for column in ("hole", "x [mm]", "y [mm]", "z [mm]", "confidence", "error [mm]"):
+        table.add_column(column, justify="right")
+    for hole in shot.detections.holes:
+        x, y, z = 1000 * hole.T_base_hole.position
+        error = shot.errors.get(hole.index)
+        table.add_row(
+            "?" if hole.index is None else str(hole.index),
+            f"{x:.2f}",
+            f"{y:.2f}",
+            f"{z:.2f}",
+            f"{hole.confidence:.2f}",
+            "—" if error is None else f"{1000 * error:.3f}",
+        )
+    console.print(table)
+    if live:
+        console.print(
+            f"Tracked {result.frames} frames in {result.wall:.1f} s ({result.rate:.1f} Hz); "
+            f"centre error median {1000 * result.median_error:.3f} mm, worst "
+            f"{1000 * result.worst_error:.3f} mm; all holes found in "
+            f"{100 * result.all_found:.0f} % of the frames"
+        )
+    else:
+        console.print(f"Detection took {1000 * shot.latency:.0f} ms")
+    console.print(f"Overlay: {out / 'overlay.png'}")

@@ -1,0 +1,128 @@
+"""The paper's experiments: ``hrca experiment ktc|writing|generalization|detection-range``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.table import Table
+
+from hrca.cli.app import clean_errors, console, experiment_app
+
+
+@experiment_app.command("ktc")
+def experiment_ktc(
+    out: Annotated[Path, typer.Option(help="Folder for the results.")] = Path("out/ktc"),
+    demos: Annotated[int, typer.Option(min=1, max=50, help="People (one demo per arm).")] = 5,
+    seed: Annotated[int, typer.Option(min=0, help="Scene seed.")] = 0,
+    sensitivity: Annotated[
+        bool, typer.Option(help="Also vary the drive train's friction and the person's caps.")
+    ] = False,
+) -> None:
+    """Tables I and II: teaching time, jerk and hand force, KTC against the native teach mode,
+    the same simulated people in both arms."""
+    from hrca.experiments.ktc import teaching_experiment
+
+    with clean_errors(), console.status("teaching") as status:
+        results = teaching_experiment(
+            demos,
+            out,
+            seed,
+            lambda c, i: status.update(f"{c}: demonstration {i + 1} done"),
+            sensitivity,
+        )
+    table = Table(title=f"{demos} simulated people, one demonstration with each controller")
+    for column in ("measure", "KTC", "native"):
+        table.add_column(column, justify="right")
+    for key in ("time_s", "jerk_norm", "jerk_norm_raw", "max_jerk", "peak_force_n"):
+        table.add_row(
+            key,
+            *(
+                "—" if (s := results[c][key]) is None else f"{s['mean']:.2f} ± {s['std']:.2f}"
+                for c in ("ktc", "native")
+            ),
+        )
+    table.add_row(
+        "inserted",
+        f"{results['ktc']['success']}/{demos}",
+        f"{results['native']['success']}/{demos}",
+    )
+    console.print(table)
+    console.print("Measures over the demonstrations that ended inserted.")
+    console.print(f"Written to {out}/results.json, report.md and ktc_forces.png")
+
+
+@experiment_app.command("writing")
+def experiment_writing(
+    out: Annotated[Path, typer.Option(help="Folder for the results.")] = Path("out/writing"),
+    word: Annotated[str, typer.Option(help="The word to write (letters: a c h l o r).")] = "hrca",
+    force: Annotated[float, typer.Option(help="Force pressing the tip on the board [N].")] = 5.0,
+) -> None:
+    """The paper's contact-rich example: write a word on a whiteboard, z under force control."""
+    from hrca.experiments.writing import writing_experiment
+
+    with clean_errors(), console.status(f"writing '{word}'"):
+        results = writing_experiment(out, word, force)
+    f, e = results["contact_force_n"], results["trace_error_mm"]
+    console.print(
+        f"Board force {f['mean']:.2f} ± {f['std']:.2f} N (set {force:.1f} N), in contact "
+        f"{100 * results['in_contact']:.0f} % of the time, trace off the letters by "
+        f"{e['median']:.2f} mm (median). Written to {out}/strokes.png, force.png, "
+        "results.json and report.md"
+    )
+
+
+@experiment_app.command("generalization")
+def experiment_generalization(
+    out: Annotated[Path, typer.Option(help="Folder for the results.")] = Path("out/generalization"),
+    trials: Annotated[int, typer.Option(min=1, max=5000, help="Random placements.")] = 20,
+    detector: Annotated[str, typer.Option(help="learned or classical.")] = "learned",
+    skill_path: Annotated[
+        Path | None, typer.Option("--skill", help="Skill file (default: teach one first).")
+    ] = None,
+    workers: Annotated[int, typer.Option(min=1, max=64, help="Processes to run trials in.")] = 1,
+) -> None:
+    """The paper's generalisation experiment: one demonstration, random placements and holes."""
+    import time
+
+    from hrca.assembly.skill import Skill
+    from hrca.cell.twin.teaching import demonstrate_and_learn
+    from hrca.experiments.generalization import generalization_experiment
+
+    start = time.monotonic()
+    with clean_errors():
+        if skill_path is None:
+            with console.status("teaching the demonstration (KTC, simulated worker)"):
+                skill = demonstrate_and_learn(out)
+        else:
+            skill = Skill.load(skill_path)
+        with console.status("trials") as status:
+
+            def progress(i, row):
+                status.update(f"trial {i + 1}/{trials}: {'ok' if row['success'] else 'failed'}")
+
+            results = generalization_experiment(skill, trials, out, detector, progress, workers)
+    console.print(
+        f"{results['successes']}/{trials} assembled ({100 * results['success_rate']:.1f} %) in "
+        f"{time.monotonic() - start:.0f} s. Written to {out}/results.json and report.md"
+    )
+
+
+@experiment_app.command("detection-range")
+def experiment_detection_range(
+    out: Annotated[Path, typer.Option(help="Folder for the results.")] = Path(
+        "out/detection_range"
+    ),
+    scenes: Annotated[int, typer.Option(min=1, max=100, help="Placements per angle.")] = 5,
+) -> None:
+    """Per-hole detection rate and 3-D error against the bar's rotation, learned and
+    classical side by side."""
+    from hrca.experiments.detection_range import detection_range_experiment
+
+    with clean_errors(), console.status("rendering and detecting") as status:
+        detection_range_experiment(
+            out, scenes=scenes, progress=lambda a: status.update(f"angle {a:g}° done")
+        )
+    console.print((out / "report.md").read_text(encoding="utf-8"))
+    console.print(f"Written to {out}/results.json, report.md and detection_range.png")
