@@ -22,11 +22,11 @@ from types import SimpleNamespace
 import numpy as np
 from scipy import ndimage
 
-import hrca.sim  # noqa: F401  (picks the headless GL backend before mujoco)
 from hrca.geometry import Pose, quat_exp
 from hrca.randomness import Stream, stream
-from hrca.sim.camera import D435_NOISE, SimRGBDCamera
+from hrca.sim.camera import SimRGBDCamera
 from hrca.sim.cell import SimCell
+from hrca.sim.depth_noise import D435_NOISE
 from hrca.sim.model import BoardPlate, cell_xml, paint_board
 from hrca.vision.calibration import CharucoBoard, camera_from_board, observe_board
 from hrca.vision.classical import detect_holes

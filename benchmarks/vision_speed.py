@@ -23,9 +23,8 @@ import torch
 from rich.console import Console
 from rich.table import Table
 
-import hrca.sim  # noqa: F401  (headless GL before mujoco)
-from hrca.vision.dataset import SynthConfig, frame_seed, render_frame
 from hrca.vision.model import ModelConfig, build_model, detect, parameter_count, shipped_model
+from hrca.vision.synthesis import SynthConfig, frame_seed, render_frame
 
 
 def latencies(model: torch.nn.Module, frames: list[np.ndarray], repeats: int) -> np.ndarray:

@@ -13,9 +13,9 @@ import logging
 import time
 from pathlib import Path
 
-import hrca.sim  # noqa: F401  (headless GL before mujoco)
-from hrca.vision.dataset import labelme_files, synthesize
+from hrca.vision.dataset import labelme_files
 from hrca.vision.model import SHIPPED_MODEL
+from hrca.vision.synthesis import synthesize
 from hrca.vision.train import TrainConfig, train
 
 #: (seed, frames) of the training folders.

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-import hrca.sim  # noqa: F401  (picks the headless GL backend before any test imports mujoco)
+import hrca.sim  # noqa: F401  (MuJoCo fixes its GL backend at import: choose it before any test does)
 from hrca.dmp.synthetic import SyntheticDemonstration, synthetic_demonstration
 
 

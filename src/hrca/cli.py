@@ -362,7 +362,7 @@ def sim_view(
 ) -> None:
     """Render one RGB-D frame of a randomised scene, with ground-truth segmentation and hole
     poses."""
-    from hrca.sim.camera import D435_NOISE
+    from hrca.sim.depth_noise import D435_NOISE
     from hrca.sim.view import export_view
 
     with _clean_errors(), console.status("rendering the cell"):
@@ -685,7 +685,7 @@ def vision_synth(
     visible hole opening), 16-bit depth PNG [mm] and camera JSON per frame."""
     from rich.progress import Progress
 
-    from hrca.vision.dataset import synthesize
+    from hrca.vision.synthesis import synthesize
 
     with _clean_errors(), Progress(console=console) as bar:
         task = bar.add_task("rendering", total=n)

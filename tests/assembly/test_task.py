@@ -8,7 +8,7 @@ from hrca.assembly.task import Step, TaskSettings
 from hrca.assembly.twin import assemble_in_twin
 from hrca.geometry import Pose
 from hrca.sim.scene import PlacementRanges
-from hrca.vision.localize import HoleDetections, HoleEstimate
+from hrca.vision.detections import HoleDetections, HoleEstimate
 from hrca.vision.pipeline import ClassicalHoleDetector
 
 VISION = ClassicalHoleDetector()

@@ -1,8 +1,10 @@
 """The simulated RGB-D camera: geometry of the rendered depth, the noise model, determinism,
 and `hrca sim view`. Each scene is rendered once (module fixtures)."""
 
+import ctypes.util
 import gc
 import json
+import os
 import subprocess
 import sys
 
@@ -14,14 +16,10 @@ from typer.testing import CliRunner
 from hrca.cli import app
 from hrca.devices import CameraIntrinsics
 from hrca.errors import InvalidInputError
-from hrca.sim.camera import (
-    D435_NOISE,
-    DepthNoise,
-    SimRGBDCamera,
-    camera_intrinsics,
-    semantic_labels,
-)
+from hrca.sim.camera import SimRGBDCamera, camera_intrinsics
 from hrca.sim.cell import SimCell
+from hrca.sim.depth_noise import D435_NOISE, DepthNoise
+from hrca.sim.labels import semantic_labels
 from hrca.sim.model import CAMERA_POSITION, CAMERA_TARGET, FOCAL_PX
 from hrca.sim.view import FORMAT, export_view
 
@@ -398,7 +396,6 @@ import weakref
 
 import numpy as np
 
-import hrca.sim
 from hrca.sim.camera import SimRGBDCamera
 from hrca.sim.cell import SimCell
 
@@ -439,3 +436,59 @@ def test_hrca_detect_ends_without_a_shutdown_error(tmp_path):
     assert "Holes found" in result.stdout
     assert "Exception ignored" not in result.stderr
     assert result.stderr == ""
+
+
+def _python(code: str, **env: str) -> subprocess.CompletedProcess:
+    """Run `code` in a fresh interpreter, without the caller's MUJOCO_GL and
+    PYOPENGL_PLATFORM, with `env` added."""
+    clean = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
+    return subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=False, env=clean | env
+    )
+
+
+BACKEND_BY_ORDER = """
+import os
+{first}
+{second}
+print(os.environ.get("MUJOCO_GL"), mujoco.GLContext.__module__)
+"""
+
+
+@pytest.mark.skipif(
+    not (ctypes.util.find_library("EGL") or ctypes.util.find_library("OSMesa")),
+    reason="no headless OpenGL",
+)
+def test_mujoco_fixes_its_gl_backend_when_first_imported():
+    """Why hrca.sim chooses the backend on import: MuJoCo binds GLContext to MUJOCO_GL
+    when it is imported, so the choice made after `import mujoco` is not used."""
+    chosen = _python(BACKEND_BY_ORDER.format(first="import hrca.sim", second="import mujoco"))
+    backend, module = chosen.stdout.split()
+    assert module == f"mujoco.{backend}", chosen.stderr
+    late = _python(BACKEND_BY_ORDER.format(first="import mujoco", second="import hrca.sim"))
+    assert late.stdout.split() == [backend, "mujoco.glfw"], late.stderr
+
+
+RENDER_THEN_TRITON = """
+import numpy as np
+
+from hrca.sim.camera import SimRGBDCamera
+from hrca.sim.cell import SimCell
+
+with SimRGBDCamera(SimCell.from_seed(0), np.random.default_rng(0)) as camera:
+    camera.capture()
+import triton
+print("ok")
+"""
+
+
+@pytest.mark.parametrize("backend", ["egl", "osmesa"])
+def test_triton_loads_after_rendering_on_either_backend(backend):
+    """Triton's LLVM crashes a process that loads it after Mesa's: under EGL Mesa's LLVM
+    comes with the first context, under OSMesa already with `import mujoco` (hrca.sim.gl)."""
+    pytest.importorskip("triton")
+    if not ctypes.util.find_library("EGL" if backend == "egl" else "OSMesa"):
+        pytest.skip(f"no {backend}")
+    result = _python(RENDER_THEN_TRITON, MUJOCO_GL=backend)
+    assert result.returncode == 0, (result.returncode, result.stderr[-2000:])
+    assert result.stdout.strip() == "ok"

@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 from hrca.errors import InvalidInputError
-from hrca.sim.camera import D435_NOISE, SimRGBDCamera
+from hrca.sim.camera import SimRGBDCamera
 from hrca.sim.cell import SimCell
+from hrca.sim.depth_noise import D435_NOISE
 from hrca.sim.scene import PlacementRanges
 from hrca.vision.classical import ClassicalSettings, detect_holes, find_openings
 

@@ -2,6 +2,8 @@
 torch Dataset with its augmentation."""
 
 import json
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -10,20 +12,11 @@ from PIL import Image
 from hrca.devices import CameraIntrinsics
 from hrca.errors import FileFormatError, InvalidInputError
 from hrca.geometry import Pose
-from hrca.vision.dataset import (
-    Augment,
-    HoleDataset,
-    SynthConfig,
-    frame_seed,
-    hole_rim,
-    label_hole,
-    labelme_files,
-    masks_to_boxes,
-    paint_markings,
-    render_frame,
-    synthesize,
-)
+from hrca.vision.augmentation import Augment
+from hrca.vision.dataset import HoleDataset, labelme_files, masks_to_boxes
+from hrca.vision.hole_labels import hole_rim, label_hole
 from hrca.vision.labelme import Annotation, Shape, read_labelme, write_labelme
+from hrca.vision.synthesis import SynthConfig, frame_seed, paint_markings, render_frame, synthesize
 
 K = CameraIntrinsics(640, 480, 615.0, 615.0, 319.5, 239.5)
 
@@ -174,3 +167,24 @@ def test_empty_folders_are_refused(tmp_path):
     with pytest.raises(FileFormatError, match="holds no labelme"):
         labelme_files(tmp_path)
     assert masks_to_boxes(np.zeros((0, 4, 4), dtype=bool)).shape == (0, 4)
+
+
+TRAINING_IMPORTS = """
+import sys
+
+import hrca.vision.augmentation
+import hrca.vision.dataset
+import hrca.vision.train
+
+print(sorted(m for m in sys.modules if m.split(".")[0] == "mujoco" or m.startswith("hrca.sim")))
+"""
+
+
+def test_training_on_labelme_folders_needs_no_twin():
+    """The Dataset, the augmentation and the training loop import neither MuJoCo nor
+    hrca.sim (in a fresh interpreter: this one has imported both)."""
+    result = subprocess.run(
+        [sys.executable, "-c", TRAINING_IMPORTS], capture_output=True, text=True, check=False
+    )
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip() == "[]"

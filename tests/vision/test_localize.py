@@ -8,19 +8,13 @@ from scipy import ndimage
 from hrca.devices import CameraIntrinsics
 from hrca.errors import InvalidInputError
 from hrca.geometry import Pose, quat_exp
-from hrca.sim.camera import D435_NOISE, SimRGBDCamera
+from hrca.sim.camera import SimRGBDCamera
 from hrca.sim.cell import SimCell
+from hrca.sim.depth_noise import D435_NOISE
 from hrca.sim.scene import BarGeometry, PlacementRanges
-from hrca.vision.localize import (
-    BarPrior,
-    HoleEstimate,
-    HoleNotFound,
-    LocalizeSettings,
-    fit_circle_taubin,
-    localize_hole,
-    localize_holes,
-    number_holes,
-)
+from hrca.vision.detections import BarPrior, HoleEstimate, HoleNotFound, LocalizeSettings
+from hrca.vision.fitting import fit_circle_taubin
+from hrca.vision.localize import localize_hole, localize_holes, number_holes
 
 MM = 1e-3
 K = CameraIntrinsics(640, 480, 615.0, 615.0, 319.5, 239.5)

@@ -10,7 +10,7 @@ import torch
 from safetensors.torch import save_file
 
 from hrca.errors import FileFormatError, InvalidInputError
-from hrca.vision.dataset import Augment, SynthConfig, synthesize
+from hrca.vision.augmentation import Augment
 from hrca.vision.evaluate import evaluate, mask_iou, match
 from hrca.vision.model import (
     SHIPPED_MODEL,
@@ -24,6 +24,7 @@ from hrca.vision.model import (
     save_model,
     shipped_model,
 )
+from hrca.vision.synthesis import SynthConfig, synthesize
 from hrca.vision.train import TrainConfig, train
 
 #: Far from the training seeds (1 and 2) of the shipped model.

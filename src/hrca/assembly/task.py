@@ -39,7 +39,7 @@ from hrca.devices import (
 )
 from hrca.errors import HrcaError, UnreachablePoseError
 from hrca.geometry import Pose, quat_rotate
-from hrca.vision.localize import HoleDetections
+from hrca.vision.detections import HoleDetections
 from hrca.vision.pipeline import Detector
 
 log = logging.getLogger(__name__)

@@ -16,7 +16,7 @@ from hrca.sim.camera import SimRGBDCamera
 from hrca.sim.carry import hole_poses_now, move_bar
 from hrca.sim.cell import SimCell
 from hrca.validation import float_in
-from hrca.vision.localize import HoleDetections
+from hrca.vision.detections import HoleDetections
 from hrca.vision.pipeline import Detector
 
 #: Longest hand-over that `track_handover` runs [s].

@@ -52,8 +52,10 @@ from hrca.devices import RGBDFrame
 from hrca.errors import InvalidInputError
 from hrca.jsonfile import write_json
 from hrca.randomness import Stream, stream
-from hrca.sim.camera import D435_NOISE, DEPTH_UNIT, DepthNoise, SemanticLabels, SimRGBDCamera
+from hrca.sim.camera import SimRGBDCamera
 from hrca.sim.cell import SimCell
+from hrca.sim.depth_noise import D435_NOISE, DEPTH_UNIT, DepthNoise
+from hrca.sim.labels import SemanticLabels
 from hrca.sim.scene import Scene
 
 FORMAT = "hrca.sim.view"

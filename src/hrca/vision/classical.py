@@ -32,7 +32,8 @@ from scipy import ndimage
 
 from hrca.devices import RGBDFrame
 from hrca.errors import InvalidInputError
-from hrca.vision.localize import BarPrior, HoleDetections, LocalizeSettings, localize_holes
+from hrca.vision.detections import BarPrior, HoleDetections, LocalizeSettings
+from hrca.vision.localize import localize_holes
 
 
 @dataclass(frozen=True)

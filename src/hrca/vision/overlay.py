@@ -8,7 +8,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hrca.devices import RGBDFrame
-from hrca.vision.localize import HoleDetections
+from hrca.vision.detections import HoleDetections
 
 _COLOURS = ((255, 80, 40), (40, 200, 60), (60, 120, 255), (230, 200, 40))
 

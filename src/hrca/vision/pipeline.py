@@ -10,7 +10,8 @@ from dataclasses import dataclass
 from hrca.devices import RGBDFrame
 from hrca.errors import InvalidInputError
 from hrca.vision.classical import ClassicalSettings, detect_holes
-from hrca.vision.localize import BarPrior, HoleDetections, LocalizeSettings, localize_holes
+from hrca.vision.detections import BarPrior, HoleDetections, LocalizeSettings
+from hrca.vision.localize import localize_holes
 
 DETECTORS = ("learned", "classical")
 

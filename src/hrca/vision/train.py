@@ -1,6 +1,6 @@
 """Training of the hole detector on labelme folders (synthetic or real), seeded, on CPU.
 
-`train` draws augmented crops (`hrca.vision.dataset.Augment`) at random with replacement,
+`train` draws augmented crops (`hrca.vision.augmentation.Augment`) at random with replacement,
 steps AdamW with a linear warm-up and a cosine decay, and writes the checkpoint (safetensors
 + JSON sidecar, `hrca.vision.model.save_model`) every `TrainConfig.checkpoint_every` steps
 and at the end, so an interrupted run leaves a usable model. With the same data, seed,
@@ -21,7 +21,8 @@ import numpy as np
 import torch
 
 from hrca.errors import InvalidInputError
-from hrca.vision.dataset import Augment, HoleDataset, collate
+from hrca.vision.augmentation import Augment
+from hrca.vision.dataset import HoleDataset, collate
 from hrca.vision.model import ModelConfig, build_model, load_init, parameter_count, save_model
 
 log = logging.getLogger(__name__)
@@ -116,7 +117,7 @@ def train(
     Parameters
     ----------
     data : sequence of str or Path
-        Folders of labelme files (e.g. written by `hrca.vision.dataset.synthesize`).
+        Folders of labelme files (e.g. written by `hrca.vision.synthesis.synthesize`).
     out : str or Path
         Checkpoint path (.safetensors; the sidecar gets .json).
     config : TrainConfig, optional
