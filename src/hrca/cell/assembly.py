@@ -19,7 +19,7 @@ from hrca.cell.events import (
 from hrca.devices import RGBDFrame, RobotState, Wrench
 from hrca.errors import HrcaError
 from hrca.geometry import Pose
-from hrca.vision.localize import HoleDetections
+from hrca.vision.detections import HoleDetections
 from hrca.vision.pipeline import Detector
 
 SESSION = "assembly"

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 from hrca.devices import RGBDFrame, RobotState, Wrench
 from hrca.geometry import Pose
-from hrca.vision.localize import HoleDetections
+from hrca.vision.detections import HoleDetections
 
 log = logging.getLogger(__name__)
 

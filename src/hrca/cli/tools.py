@@ -99,7 +99,7 @@ def sim_view(
 ) -> None:
     """Render one RGB-D frame of a randomised scene, with ground-truth segmentation and hole
     poses."""
-    from hrca.sim.camera import D435_NOISE
+    from hrca.sim.depth_noise import D435_NOISE
     from hrca.sim.view import export_view
 
     with clean_errors(), console.status("rendering the cell"):

@@ -21,7 +21,7 @@ def vision_synth(
     visible hole opening), 16-bit depth PNG [mm] and camera JSON per frame."""
     from rich.progress import Progress
 
-    from hrca.vision.dataset import synthesize
+    from hrca.vision.synthesis import synthesize
 
     with clean_errors(), Progress(console=console) as bar:
         task = bar.add_task("rendering", total=n)
