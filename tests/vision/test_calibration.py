@@ -12,7 +12,7 @@ from hrca.errors import InvalidInputError
 from hrca.geometry import Pose, quat_angle, quat_exp
 from hrca.sim.camera import SimRGBDCamera
 from hrca.sim.cell import SimCell
-from hrca.sim.model import BOARD_NAME, BoardPlate, cell_xml, paint_board
+from hrca.sim.model import BOARD_NAME, BoardPlate, cell_model, paint_board
 from hrca.vision.calibration import (
     CharucoBoard,
     camera_from_board,
@@ -33,7 +33,7 @@ def render_board(T_base_plate: Pose, seed: int = 0):
     cell = SimCell.from_seed(seed)
     width, height = BOARD.size
     plate = BoardPlate(T_base_plate, (width, height), (900, 600))
-    model = mujoco.MjModel.from_xml_string(cell_xml(cell.scene, cell.tool, plate))
+    model = cell_model(cell.scene, cell.tool, plate)
     paint_board(model, BOARD.image(100))
     data = mujoco.MjData(model)
     data.qpos[:] = cell.data.qpos  # the plate has no joints: the same arm pose

@@ -18,7 +18,7 @@ from hrca.devices import Clock
 from hrca.geometry import Pose, cross, quat_rotate
 from hrca.sim.arm import JOINT_NAMES, READY, ToolGeometry
 from hrca.sim.ik import InverseKinematics
-from hrca.sim.model import BoardPlate, cell_xml
+from hrca.sim.model import BoardPlate, cell_model
 from hrca.sim.scene import Scene, sample_scene
 from hrca.validation import finite_array
 
@@ -45,7 +45,7 @@ class SimCell:
         self.scene = scene
         self.tool = tool or ToolGeometry()
         self.board = board
-        self.model = mujoco.MjModel.from_xml_string(cell_xml(scene, self.tool, board))
+        self.model = cell_model(scene, self.tool, board)
         self.data = mujoco.MjData(self.model)
         self.ik = InverseKinematics(
             self.model, "tcp", JOINT_NAMES, self.model.jnt_range[: len(JOINT_NAMES)].copy()

@@ -1,12 +1,18 @@
-"""The MJCF model of the whole cell: table, arm with tool, stationary gripper with the bar,
-RGB-D camera, lights, and the target frame of the Cartesian spring. Built as text from a
-`Scene`, so every placement and look is its own model.
+"""The MuJoCo model of the whole cell: table, arm with tool, stationary gripper with the bar,
+RGB-D camera, lights, and the target frame of the Cartesian spring. Built as a
+`mujoco.MjSpec` from a `Scene`, one function per part, so every placement and look is its own
+model; `cell_model` compiles it.
 
 Contact settings follow what keeps a pushed peg stable here (DESIGN.md, simulation facts):
 1 ms steps, implicitfast, Newton, elliptic cones, solref 0.004 1, solimp 0.95 0.99 0.001.
 Each hole is a ring of 24 boxes; the bolt has a chamfered tip; the bolt is a free body that
 the gripper holds by a stiff weld (an equality constraint, since friction grasps creep) and
 lets go of by turning the weld off (`hrca.sim.gripper`).
+
+Default classes (`add_classes`) carry what parts share: no collisions and one friction for
+all geoms; the colours of the arm, the tool and the bolt; and for the geoms that touch (the
+fingers and the bolt, contype 1, against the bar and the fixture, contype 2) the contact's
+solref and solimp.
 
 Off by default, a flat calibration plate (`BoardPlate`) can stand in the cell for camera
 calibration: a textured, visual-only rectangle whose image `paint_board` writes into the
@@ -16,6 +22,7 @@ compiled model before a renderer is made (MuJoCo uploads textures when it create
 from __future__ import annotations
 
 import itertools
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import mujoco
@@ -24,15 +31,8 @@ from numpy.typing import NDArray
 
 from hrca.errors import InvalidInputError
 from hrca.geometry import Pose
-from hrca.sim.arm import (
-    ToolGeometry,
-    actuators_xml,
-    arm_xml,
-    bolt_xml,
-    chamfered_peg_tip,
-    grip_weld_xml,
-)
-from hrca.sim.scene import BarGeometry, Scene
+from hrca.sim.arm import ToolGeometry, add_actuators, add_arm, add_bolt, add_grip_weld, add_tool
+from hrca.sim.scene import Appearance, BarGeometry, Scene
 
 TIMESTEP = 0.001
 #: The camera: 640 × 480, fx = fy = 615 px (a RealSense D435 colour stream), on a stand in
@@ -43,36 +43,121 @@ CAMERA_TARGET = np.array([0.50, 0.0, 0.12])
 #: Ring of boxes forming each hole: number, radial thickness [m].
 RING_BOXES, RING_THICKNESS = 24, 0.003
 
-CONTACT = 'solref="0.004 1" solimp="0.95 0.99 0.001"'
+#: Friction of every geom (sliding, torsional [m], rolling [m]).
+FRICTION = (0.3, 0.005, 0.0001)
+#: The contact of the parts that touch: solref (time constant [s], damping ratio) and solimp
+#: (dmin, dmax, width [m], midpoint, power).
+CONTACT_SOLREF = (0.004, 1.0)
+CONTACT_SOLIMP = (0.95, 0.99, 0.001, 0.5, 2.0)
 #: A whiteboard on its stand gives more than the bar (and a marker glides on it): a 5× slower
 #: contact time constant, and its own friction (priority over the bolt's).
-BOARD_CONTACT = 'solref="0.02 1" solimp="0.9 0.95 0.002" priority="1" friction="0.2 0.005 0.0001"'
+BOARD_SOLREF = (0.02, 1.0)
+BOARD_SOLIMP = (0.9, 0.95, 0.002, 0.5, 2.0)
+BOARD_FRICTION = (0.2, 0.005, 0.0001)
+#: Contact bits: the fingers and the bolt (1) touch the bar, the fixture and a solid plate
+#: (2); the table (4) touches nothing of the tool.
+TOOL_CONTACT, WORK_CONTACT, TABLE_CONTACT = 1, 2, 4
 
 
-def _vector(values) -> str:
-    return " ".join(f"{float(v):.10g}" for v in values)
+def set_options(spec: mujoco.MjSpec) -> None:
+    """Compiler and physics options: angles in radians, limits from ranges, TIMESTEP [s],
+    implicitfast, Newton (50 iterations, tolerance 1e-8), elliptic cones, multi-contact CCD
+    off."""
+    spec.modelname = "hrca_cell"
+    spec.compiler.degree = False
+    spec.compiler.autolimits = True
+    spec.option.timestep = TIMESTEP
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    spec.option.solver = mujoco.mjtSolver.mjSOL_NEWTON
+    spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    spec.option.iterations = 50
+    spec.option.tolerance = 1e-8
+    spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_MULTICCD
 
 
-def _box(name: str, centre, half, yaw: float = 0.0, cls: str = "bar") -> str:
-    quat = _vector([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
-    return (
-        f'<geom name="{name}" class="{cls}" type="box" pos="{_vector(centre)}" '
-        f'size="{_vector(half)}" quat="{quat}"/>'
+def set_visual(spec: mujoco.MjSpec, look: Appearance) -> None:
+    """Rendering: an offscreen buffer of the camera's IMAGE_WIDTH × IMAGE_HEIGHT px, no
+    shadows and no multisampling, clipping planes at 0.01 and 4 × the model's extent, and a
+    headlight of `look.ambient`."""
+    spec.visual.global_.offwidth = IMAGE_WIDTH
+    spec.visual.global_.offheight = IMAGE_HEIGHT
+    spec.visual.quality.shadowsize = 0
+    spec.visual.quality.offsamples = 0
+    spec.visual.map.znear = 0.01
+    spec.visual.map.zfar = 4.0
+    spec.visual.headlight.ambient = [look.ambient] * 3
+    spec.visual.headlight.diffuse = [0.2, 0.2, 0.2]
+    spec.visual.headlight.specular = [0.0, 0.0, 0.0]
+
+
+def add_classes(spec: mujoco.MjSpec, look: Appearance) -> dict[str, mujoco.MjsDefault]:
+    """The default classes of the cell's geoms, by name: link, tool and finger (the arm and
+    its tool), peg (the bolt), bar and fixture (the bar's colours from `look`); finger, peg,
+    bar and fixture collide, with CONTACT_SOLREF and CONTACT_SOLIMP. Every geom, of a class or
+    not, starts from no collisions and FRICTION."""
+    main = spec.default
+    main.geom.contype = 0
+    main.geom.conaffinity = 0
+    main.geom.friction = FRICTION
+
+    def add(
+        name: str, rgba: Sequence[float], contype: int = 0, conaffinity: int = 0
+    ) -> mujoco.MjsDefault:
+        cls = spec.add_default(name, main)
+        cls.geom.rgba = rgba
+        if contype:
+            cls.geom.contype = contype
+            cls.geom.conaffinity = conaffinity
+            cls.geom.solref = CONTACT_SOLREF
+            cls.geom.solimp = CONTACT_SOLIMP
+        return cls
+
+    return {
+        "link": add("link", [0.92, 0.92, 0.90, 1.0]),
+        "tool": add("tool", [0.25, 0.25, 0.28, 1.0]),
+        "finger": add("finger", [0.3, 0.3, 0.3, 1.0], TOOL_CONTACT, WORK_CONTACT),
+        "peg": add("peg", [0.78, 0.74, 0.55, 1.0], TOOL_CONTACT, WORK_CONTACT),
+        "bar": add("bar", look.bar_rgba, WORK_CONTACT, TOOL_CONTACT),
+        "fixture": add("fixture", look.fixture_rgba, WORK_CONTACT, TOOL_CONTACT),
+    }
+
+
+def _add_box(
+    body: mujoco.MjsBody,
+    cls: mujoco.MjsDefault,
+    name: str,
+    centre: Sequence[float],
+    half: Sequence[float],
+    yaw: float = 0.0,
+) -> None:
+    """A box geom `name` of class `cls` in `body`: centre (3,) [m] and half sizes (3,) [m]
+    in the body's frame, turned by `yaw` [rad] about its z."""
+    body.add_geom(
+        cls,
+        name=name,
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        pos=centre,
+        size=half,
+        quat=[np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)],
     )
 
 
-def hole_geoms(index: int, x: float, bar: BarGeometry) -> list[str]:
-    """The square block of bar around hole `index` at x [m] (bar frame): a ring of boxes
-    whose inner faces bound the hole, and boxes filling the rest of the block."""
+def add_hole_block(
+    body: mujoco.MjsBody, cls: mujoco.MjsDefault, index: int, x: float, bar: BarGeometry
+) -> None:
+    """The square block of bar around hole `index` at x [m] (bar frame: origin at the centre
+    of the top face, z up): a ring of RING_BOXES boxes hole{index}_ring{k} whose inner faces
+    bound the hole, and boxes hole{index}_fill…, hole{index}_strip… filling the rest of the
+    block."""
     r, t, z = bar.hole_radius, RING_THICKNESS, -bar.thickness / 2
     half_thickness = bar.thickness / 2
-    geoms = []
     tangential = (r + t) * np.tan(np.pi / RING_BOXES)
     for k in range(RING_BOXES):
         angle = 2 * np.pi * k / RING_BOXES
         centre = (x + (r + t / 2) * np.cos(angle), (r + t / 2) * np.sin(angle), z)
-        half = (t / 2, tangential, half_thickness)
-        geoms.append(_box(f"hole{index}_ring{k}", centre, half, angle))
+        _add_box(
+            body, cls, f"hole{index}_ring{k}", centre, (t / 2, tangential, half_thickness), angle
+        )
     # Fill the square block [x ± w/2] × [± w/2] outside the ring: slices in y, whose inner
     # ends stay inside the ring's outer polygon (inscribed radius `inner`), then strips.
     a = bar.width / 2
@@ -83,63 +168,131 @@ def hole_geoms(index: int, x: float, bar: BarGeometry) -> list[str]:
         half = ((a - reach) / 2, (y1 - y0) / 2, half_thickness)
         for side in (-1, 1):
             centre = (x + side * (a + reach) / 2, (y0 + y1) / 2, z)
-            geoms.append(_box(f"hole{index}_fill{k}_{side:+d}", centre, half))
+            _add_box(body, cls, f"hole{index}_fill{k}_{side:+d}", centre, half)
     for side in (-1, 1):
         centre = (x, side * (a + inner) / 2, z)
-        geoms.append(
-            _box(f"hole{index}_strip{side:+d}", centre, (a, (a - inner) / 2, half_thickness))
+        _add_box(
+            body, cls, f"hole{index}_strip{side:+d}", centre, (a, (a - inner) / 2, half_thickness)
         )
-    return geoms
 
 
-def bar_geoms(bar: BarGeometry) -> list[str]:
-    """All geoms of the bar (bar frame): the hole blocks and plain boxes between them."""
+def add_bar(world: mujoco.MjsBody, scene: Scene, cls: mujoco.MjsDefault) -> mujoco.MjsBody:
+    """Body bar at `scene.T_base_bar` (bar frame: origin at the centre of the top face, x
+    along the bar, z up) with geoms of class `cls`: the hole blocks (`add_hole_block`) and
+    plain boxes bar_block{k} between them."""
+    bar = scene.bar
+    body = world.add_body(
+        name="bar", pos=scene.T_base_bar.position, quat=scene.T_base_bar.quaternion
+    )
     a = bar.width / 2
     offsets = bar.hole_offsets()
-    geoms = [g for i, x in enumerate(offsets) for g in hole_geoms(i, x, bar)]
+    for i, x in enumerate(offsets):
+        add_hole_block(body, cls, i, x, bar)
     edges = [-bar.length / 2, *np.ravel([[x - a, x + a] for x in offsets]), bar.length / 2]
     for k in range(0, len(edges), 2):
         x0, x1 = edges[k], edges[k + 1]
         if x1 - x0 > 1e-6:
             centre = ((x0 + x1) / 2, 0.0, -bar.thickness / 2)
-            geoms.append(_box(f"bar_block{k // 2}", centre, ((x1 - x0) / 2, a, bar.thickness / 2)))
-    return geoms
+            _add_box(body, cls, f"bar_block{k // 2}", centre, ((x1 - x0) / 2, a, bar.thickness / 2))
+    return body
 
 
-def fixture_geoms(scene: Scene) -> list[str]:
-    """The stationary gripper (fixture frame = bar frame without its slide): a column from the
-    table and two jaws clamping the bar's left end."""
+def add_fixture(world: mujoco.MjsBody, scene: Scene, cls: mujoco.MjsDefault) -> mujoco.MjsBody:
+    """Body fixture, the stationary gripper, at `scene.T_base_fixture()` (the bar frame
+    without its slide), with geoms of class `cls`: a column from the table and two jaws
+    clamping the bar's left end."""
     bar = scene.bar
-    top = scene.T_base_fixture().position[2]
+    T_base_fixture = scene.T_base_fixture()
+    body = world.add_body(
+        name="fixture", pos=T_base_fixture.position, quat=T_base_fixture.quaternion
+    )
     end = -bar.length / 2 + 0.01
-    column = top - bar.thickness - 0.01
-    return [
-        _box(
-            "fixture_column",
-            (end, 0.0, -bar.thickness - 0.01 - column / 2),
-            (0.01, 0.025, column / 2),
-            cls="fixture",
-        ),
-        _box(
-            "fixture_jaw_low",
-            (end, 0.0, -bar.thickness - 0.005),
-            (0.01, 0.025, 0.005),
-            cls="fixture",
-        ),
-        _box("fixture_jaw_high", (end, 0.0, 0.006), (0.01, 0.022, 0.006), cls="fixture"),
-    ]
+    column = T_base_fixture.position[2] - bar.thickness - 0.01
+    _add_box(
+        body,
+        cls,
+        "fixture_column",
+        (end, 0.0, -bar.thickness - 0.01 - column / 2),
+        (0.01, 0.025, column / 2),
+    )
+    _add_box(body, cls, "fixture_jaw_low", (end, 0.0, -bar.thickness - 0.005), (0.01, 0.025, 0.005))
+    _add_box(body, cls, "fixture_jaw_high", (end, 0.0, 0.006), (0.01, 0.022, 0.006))
+    return body
+
+
+def add_table(spec: mujoco.MjSpec, look: Appearance) -> None:
+    """The table top: a 2.4 × 2.4 m plane in the world at z = 0 with a checker texture of
+    `look`'s two colours (texture and material "table"), touching nothing of the tool."""
+    spec.add_texture(
+        name="table",
+        type=mujoco.mjtTexture.mjTEXTURE_2D,
+        builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
+        width=256,
+        height=256,
+        rgb1=look.table_rgb1,
+        rgb2=look.table_rgb2,
+    )
+    material = spec.add_material(name="table", texrepeat=[8, 8])
+    material.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "table"
+    spec.worldbody.add_geom(
+        name="table",
+        type=mujoco.mjtGeom.mjGEOM_PLANE,
+        size=[1.2, 1.2, 0.01],
+        material="table",
+        contype=TABLE_CONTACT,
+        conaffinity=TABLE_CONTACT,
+    )
+
+
+def add_light(world: mujoco.MjsBody, look: Appearance) -> None:
+    """The light "main": a spot at `look.light_position` [m] (base frame) pointing down,
+    slightly towards +y, of `look.light_intensity`, casting no shadows."""
+    world.add_light(
+        name="main",
+        pos=look.light_position,
+        dir=[0.0, 0.2, -1.0],
+        diffuse=[look.light_intensity] * 3,
+        specular=[0.1, 0.1, 0.1],
+        castshadow=False,
+    )
 
 
 def camera_xyaxes(position: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """MuJoCo camera axes (x right, y up; it looks along −z) from a position and a target."""
+    """MuJoCo camera axes (x right, y up; it looks along −z) from a position and a target
+    (3,) [m], base frame: (6,), x then y."""
     forward = (target - position) / np.linalg.norm(target - position)
     right = np.cross(forward, [0.0, 0.0, 1.0])
     right /= np.linalg.norm(right)
     return np.concatenate((right, np.cross(right, forward)))
 
 
-def _frame(pose: Pose) -> str:
-    return f'pos="{_vector(pose.position)}" quat="{_vector(pose.quaternion)}"'
+def add_camera(world: mujoco.MjsBody) -> None:
+    """The camera "d435" at CAMERA_POSITION [m] (base frame) looking at CAMERA_TARGET, with
+    the vertical field of view of FOCAL_PX over IMAGE_HEIGHT."""
+    world.add_camera(
+        name="d435",
+        pos=CAMERA_POSITION,
+        xyaxes=camera_xyaxes(CAMERA_POSITION, CAMERA_TARGET),
+        fovy=np.degrees(2 * np.arctan(IMAGE_HEIGHT / 2 / FOCAL_PX)),
+    )
+
+
+def add_target(world: mujoco.MjsBody) -> mujoco.MjsBody:
+    """The mocap body "target" with its site "target": the anchor of the Cartesian spring
+    (`hrca.sim.arm.add_actuators`), where stiffness mode puts the commanded tool pose."""
+    body = world.add_body(name="target", mocap=True)
+    body.add_site(name="target", size=[0.004, 0.005, 0.005], rgba=[0.0, 1.0, 0.0, 0.3])
+    return body
+
+
+def add_ft_sensor(spec: mujoco.MjSpec) -> None:
+    """Sensors ft_force [N] and ft_torque [N·m]: what the gripper body exerts on its parent
+    at the site ft (the F/T sensor's measuring face), in the site's frame."""
+    site = mujoco.mjtObj.mjOBJ_SITE
+    spec.add_sensor(name="ft_force", type=mujoco.mjtSensor.mjSENS_FORCE, objtype=site, objname="ft")
+    spec.add_sensor(
+        name="ft_torque", type=mujoco.mjtSensor.mjSENS_TORQUE, objtype=site, objname="ft"
+    )
 
 
 #: Name of the calibration plate's texture (and of its body, geom and material).
@@ -152,7 +305,7 @@ class BoardPlate:
     fills; a calibration board seen by the camera, or, with `solid`, a whiteboard the bolt
     touches (it collides like the bar).
 
-    Attributes
+    Parameters
     ----------
     T_base_plate : Pose
         Centre of the plate's face; z out of the face (towards the viewer), x and y along
@@ -184,7 +337,7 @@ def paint_board(model: mujoco.MjModel, image: NDArray) -> None:
     """
     texture = next((t for t in range(model.ntex) if model.texture(t).name == BOARD_NAME), None)
     if texture is None:
-        raise InvalidInputError("the model has no calibration plate (cell_xml(board=...))")
+        raise InvalidInputError("the model has no calibration plate (cell_model(board=...))")
     shape = (int(model.tex_height[texture]), int(model.tex_width[texture]))
     channels = int(model.tex_nchannel[texture])
     image = np.asarray(image)
@@ -198,97 +351,78 @@ def paint_board(model: mujoco.MjModel, image: NDArray) -> None:
     model.tex_data[start : start + rgb.size] = rgb.ravel()
 
 
-def _board_xml(board: BoardPlate | None) -> tuple[str, str]:
-    """(asset, body) MJCF of the calibration plate; empty without one."""
-    if board is None:
-        return "", ""
+def add_board(spec: mujoco.MjSpec, board: BoardPlate) -> mujoco.MjsBody:
+    """The plate `board`: texture and material BOARD_NAME (texture_px, white until
+    `paint_board`), and body and plane geom BOARD_NAME at `board.T_base_plate`; visual only,
+    or with `board.solid` touching the tool with BOARD_SOLREF, BOARD_SOLIMP and
+    BOARD_FRICTION (priority over the bolt's)."""
     width, height = board.texture_px
-    asset = (
-        f'\n    <texture name="{BOARD_NAME}" type="2d" builtin="flat" width="{width}" '
-        f'height="{height}" rgb1="1 1 1"/>'
-        f'\n    <material name="{BOARD_NAME}" texture="{BOARD_NAME}" texrepeat="1 1"/>'
+    spec.add_texture(
+        name=BOARD_NAME,
+        type=mujoco.mjtTexture.mjTEXTURE_2D,
+        builtin=mujoco.mjtBuiltin.mjBUILTIN_FLAT,
+        width=width,
+        height=height,
+        rgb1=[1.0, 1.0, 1.0],
     )
-    half = _vector(np.asarray(board.size) / 2)
-    contact = f' contype="2" conaffinity="1" {BOARD_CONTACT}' if board.solid else ""
-    body = (
-        f'\n    <body name="{BOARD_NAME}" {_frame(board.T_base_plate)}><geom name="{BOARD_NAME}" '
-        f'type="plane" size="{half} 0.001" material="{BOARD_NAME}"{contact}/></body>'
+    material = spec.add_material(name=BOARD_NAME, texrepeat=[1, 1])
+    material.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = BOARD_NAME
+    T = board.T_base_plate
+    body = spec.worldbody.add_body(name=BOARD_NAME, pos=T.position, quat=T.quaternion)
+    plate = body.add_geom(
+        name=BOARD_NAME,
+        type=mujoco.mjtGeom.mjGEOM_PLANE,
+        size=[board.size[0] / 2, board.size[1] / 2, 0.001],
+        material=BOARD_NAME,
     )
-    return asset, body
+    if board.solid:
+        plate.contype = WORK_CONTACT
+        plate.conaffinity = TOOL_CONTACT
+        plate.solref = BOARD_SOLREF
+        plate.solimp = BOARD_SOLIMP
+        plate.priority = 1
+        plate.friction = BOARD_FRICTION
+    return body
 
 
-def cell_xml(
+def cell_spec(
     scene: Scene, tool: ToolGeometry | None = None, board: BoardPlate | None = None
-) -> str:
-    """The MJCF text of the cell for `scene` (with a calibration plate where `board` is
-    given; without one, the model is the same as ever)."""
+) -> mujoco.MjSpec:
+    """The MuJoCo spec of the cell for `scene`, with the tool `tool` (default
+    `ToolGeometry()`) and a plate where `board` is given (without one, the model is the same
+    as ever). Base frame = world frame: the robot base on the table top, z up.
+
+    Bodies in this order (their ids follow it): fixture, bar, the plate, target, the arm
+    (base, link1..link6, ft_sensor, gripper), bolt; so the arm's joints are the first six of
+    qpos and qvel, then the bolt's free joint. Actuators: the six joint servos, then the six
+    Cartesian springs.
+    """
     tool = tool or ToolGeometry()
-    board_asset, board_body = _board_xml(board)
     look = scene.appearance
-    fovy = np.degrees(2 * np.arctan(IMAGE_HEIGHT / 2 / FOCAL_PX))
-    fixture = "\n".join(fixture_geoms(scene))
-    bar = "\n".join(bar_geoms(scene.bar))
-    xyaxes = _vector(camera_xyaxes(CAMERA_POSITION, CAMERA_TARGET))
-    return f"""<mujoco model="hrca_cell">
-  <compiler angle="radian" autolimits="true"/>
-  <option timestep="{TIMESTEP}" integrator="implicitfast" solver="Newton" cone="elliptic"
-          iterations="50" tolerance="1e-8">
-    <flag multiccd="disable"/>
-  </option>
-  <visual>
-    <global offwidth="{IMAGE_WIDTH}" offheight="{IMAGE_HEIGHT}"/>
-    <quality shadowsize="0" offsamples="0"/>
-    <map znear="0.01" zfar="4"/>
-    <headlight ambient="{_vector([look.ambient] * 3)}" diffuse="0.2 0.2 0.2" specular="0 0 0"/>
-  </visual>
-  <default>
-    <geom contype="0" conaffinity="0" friction="0.3 0.005 0.0001"/>
-    <default class="link"><geom rgba="0.92 0.92 0.90 1"/></default>
-    <default class="tool"><geom rgba="0.25 0.25 0.28 1"/></default>
-    <default class="finger">
-      <geom contype="1" conaffinity="2" rgba="0.3 0.3 0.3 1" {CONTACT}/>
-    </default>
-    <default class="peg">
-      <geom contype="1" conaffinity="2" rgba="0.78 0.74 0.55 1" {CONTACT}/>
-    </default>
-    <default class="bar">
-      <geom contype="2" conaffinity="1" rgba="{_vector(look.bar_rgba)}" {CONTACT}/>
-    </default>
-    <default class="fixture">
-      <geom contype="2" conaffinity="1" rgba="{_vector(look.fixture_rgba)}" {CONTACT}/>
-    </default>
-  </default>
-  <asset>
-    <texture name="table" type="2d" builtin="checker" width="256" height="256"
-             rgb1="{_vector(look.table_rgb1)}" rgb2="{_vector(look.table_rgb2)}"/>
-    <material name="table" texture="table" texrepeat="8 8"/>
-    <mesh name="peg_tip" vertex="{chamfered_peg_tip(tool)}"/>{board_asset}
-  </asset>
-  <worldbody>
-    <light name="main" pos="{_vector(look.light_position)}" dir="0 0.2 -1"
-           diffuse="{_vector([look.light_intensity] * 3)}" specular="0.1 0.1 0.1"
-           castshadow="false"/>
-    <geom name="table" type="plane" size="1.2 1.2 0.01" material="table" contype="4"
-          conaffinity="4"/>
-    <camera name="d435" pos="{_vector(CAMERA_POSITION)}" xyaxes="{xyaxes}" fovy="{fovy:.10f}"/>
-    <body name="fixture" {_frame(scene.T_base_fixture())}>
-      {fixture}
-    </body>
-    <body name="bar" {_frame(scene.T_base_bar)}>
-      {bar}
-    </body>{board_body}
-    <body name="target" mocap="true"><site name="target" size="0.004" rgba="0 1 0 0.3"/></body>
-    {arm_xml(tool)}
-    {bolt_xml(tool)}
-  </worldbody>
-  <equality>
-    {grip_weld_xml(tool)}
-  </equality>
-  <actuator>
-    {actuators_xml()}
-  </actuator>
-  <sensor>
-    <force name="ft_force" site="ft"/>
-    <torque name="ft_torque" site="ft"/>
-  </sensor>
-</mujoco>"""
+    spec = mujoco.MjSpec()
+    set_options(spec)
+    set_visual(spec, look)
+    classes = add_classes(spec, look)
+    world = spec.worldbody
+    add_light(world, look)
+    add_table(spec, look)
+    add_camera(world)
+    add_fixture(world, scene, classes["fixture"])
+    add_bar(world, scene, classes["bar"])
+    if board is not None:
+        add_board(spec, board)
+    add_target(world)
+    flange = add_arm(world, classes["link"])
+    add_tool(flange, tool, classes["tool"], classes["finger"])
+    add_bolt(spec, world, tool, classes["peg"])
+    add_grip_weld(spec, tool)
+    add_actuators(spec)
+    add_ft_sensor(spec)
+    return spec
+
+
+def cell_model(
+    scene: Scene, tool: ToolGeometry | None = None, board: BoardPlate | None = None
+) -> mujoco.MjModel:
+    """The compiled model of `cell_spec(scene, tool, board)`."""
+    return cell_spec(scene, tool, board).compile()
