@@ -389,8 +389,8 @@ def cell_spec(
     scene: Scene, tool: ToolGeometry | None = None, board: BoardPlate | None = None
 ) -> mujoco.MjSpec:
     """The MuJoCo spec of the cell for `scene`, with the tool `tool` (default
-    `ToolGeometry()`) and a plate where `board` is given (without one, the model is the same
-    as ever). Base frame = world frame: the robot base on the table top, z up.
+    `ToolGeometry()`) and a plate where `board` is given (without one, nothing of it is in
+    the model). Base frame = world frame: the robot base on the table top, z up.
 
     Bodies in this order (their ids follow it): fixture, bar, the plate, target, the arm
     (base, link1..link6, ft_sensor, gripper), bolt; so the arm's joints are the first six of
