@@ -27,7 +27,7 @@ from hrca.randomness import Stream, stream
 from hrca.sim.camera import SimRGBDCamera
 from hrca.sim.cell import SimCell
 from hrca.sim.depth_noise import D435_NOISE
-from hrca.sim.model import BoardPlate, cell_xml, paint_board
+from hrca.sim.model import BoardPlate, cell_model, paint_board
 from hrca.vision.calibration import CharucoBoard, camera_from_board, observe_board
 from hrca.vision.classical import detect_holes
 from hrca.vision.localize import localize_holes
@@ -37,7 +37,7 @@ def opening_masks(cell, frame, labels):
     """Geometric opening masks (one per hole) of a frame."""
     k = frame.intrinsics
     v, u = np.mgrid[0 : k.height, 0 : k.width]
-    rays = np.stack(((u - k.cx) / k.fx, (v - k.cy) / k.fy, np.ones(u.shape)), axis=-1)
+    rays = k.rays(u, v)
     T_camera_base = frame.T_base_camera.inverse()
     seen = labels.image(frame.extras["segmentation"])
     masks = []
@@ -87,7 +87,7 @@ def calibration_errors():
         Pose([0.52, 0.02, 0.12], quat_exp([0.15, 0.05, -0.1])),
     ):
         plate = BoardPlate(T_base_plate, (width, height), (900, 600))
-        model = mujoco.MjModel.from_xml_string(cell_xml(cell.scene, cell.tool, plate))
+        model = cell_model(cell.scene, cell.tool, plate)
         paint_board(model, board.image(100))
         data = mujoco.MjData(model)
         data.qpos[:] = cell.data.qpos

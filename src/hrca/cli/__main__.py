@@ -1,0 +1,5 @@
+"""`python -m hrca.cli`: the same as the `hrca` command."""
+
+from hrca.cli import app
+
+app()
