@@ -428,3 +428,45 @@ class FakeFsPrinter:
                     except OSError:
                         break
                     time.sleep(1.0 / self.rate)
+
+
+# --- the pedal ------------------------------------------------------------------------------
+
+
+class FakePedal:
+    """A USB foot pedal's evdev events, as `EvdevPedal` reads them from an input device: each
+    `press()` sends key-down then key-up of `key` (with their SYN reports) stamped now; the
+    iteration waits for events and ends at `close()`."""
+
+    def __init__(self, key: str = "KEY_B") -> None:
+        import queue
+
+        import evdev
+
+        self.evdev = evdev
+        self.code = evdev.ecodes.ecodes[key]
+        self.presses = 0
+        self._queue: queue.Queue = queue.Queue()
+        self._closed = threading.Event()
+
+    def press(self) -> None:
+        now = time.time()
+        for t, value in ((now, 1), (now + 0.08, 0)):
+            seconds = int(t)
+            micro = round((t - seconds) * 1e6)
+            ecodes = self.evdev.ecodes
+            self._queue.put(self.evdev.InputEvent(seconds, micro, ecodes.EV_KEY, self.code, value))
+            self._queue.put(self.evdev.InputEvent(seconds, micro, ecodes.EV_SYN, 0, 0))
+        self.presses += 1
+
+    def close(self) -> None:
+        self._closed.set()
+
+    def __iter__(self):
+        import queue
+
+        while not self._closed.is_set():
+            try:
+                yield self._queue.get(timeout=0.05)
+            except queue.Empty:
+                continue

@@ -26,16 +26,18 @@ def synthetic_frames(n: int) -> list[tuple[np.ndarray, np.ndarray, float]]:
     return frames
 
 
-def record(path: Path, frames) -> None:
-    """Write `frames` (see `synthetic_frames`) to a recording at `path` (.db3)."""
+def record(path: Path, frames, intrinsics=(FX, FY, CX, CY)) -> None:
+    """Write `frames` (see `synthetic_frames`) to a recording at `path` (.db3), colour and
+    depth with the pinhole `intrinsics` (fx, fy, cx, cy) [px] and no distortion."""
     import pyrealsense2 as rs
 
     device = rs.software_device()
     depth_sensor = device.add_sensor("Depth")
     colour_sensor = device.add_sensor("Color")
+    fx, fy, cx, cy = intrinsics
     intrinsics = rs.intrinsics()
     intrinsics.width, intrinsics.height = WIDTH, HEIGHT
-    intrinsics.fx, intrinsics.fy, intrinsics.ppx, intrinsics.ppy = FX, FY, CX, CY
+    intrinsics.fx, intrinsics.fy, intrinsics.ppx, intrinsics.ppy = fx, fy, cx, cy
     intrinsics.model = rs.distortion.brown_conrady
     intrinsics.coeffs = [0.0] * 5
     profiles = []
