@@ -1,4 +1,5 @@
-# Set-up and the two main commands. `make demo` runs the main job, `make test` the tests;
+# Set-up and the two main commands. `make demo` runs the main job, `make test` the tests (ruff,
+# the layer contracts of pyproject.toml with import-linter, pytest);
 # both create .venv (Python ≥ 3.11) and install hrca into it first.
 PYTHON ?= python3
 VENV := .venv
@@ -34,10 +35,11 @@ demo: setup
 test: setup
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
+	$(BIN)/lint-imports
 	$(BIN)/python -m pytest
 
 lint: setup
-	$(BIN)/ruff check . && $(BIN)/ruff format --check .
+	$(BIN)/ruff check . && $(BIN)/ruff format --check . && $(BIN)/lint-imports
 
 bench: setup
 	$(BIN)/python -m pip install --quiet -e '.[test,lasa,bench]'
