@@ -7,14 +7,13 @@ that is linear between integration samples (first-order hold).
 Orientation (Ude et al. 2014): ``τ η̇ = α_z(β_z 2 log(g ∗ q̄) − η) + f``, ``τ q̇ = ½ η ∗ q`` is
 integrated with the second-order Runge–Kutta–Munthe-Kaas method on the unit quaternions,
 using the exponential map, with substeps of at most MAX_SUBSTEP · τ; q is renormalised after
-each update against rounding.
+each update against rounding. The quaternion algebra is that of `hrca.geometry._kernels`.
 
 Also here: `rotation_errors`, the compiled residual of the quaternion fit.
 """
 
 from __future__ import annotations
 
-import math
 from functools import lru_cache
 
 import numpy as np
@@ -22,16 +21,32 @@ from numba import njit
 from numpy.typing import NDArray
 from scipy.linalg import expm
 
+from hrca.geometry._kernels import canonical, conjugate, exp, log, multiply, normalize, quat_of
+
 #: Largest RKMK substep of the orientation integrator, as a fraction of τ.
 MAX_SUBSTEP = 1e-3
 
 
 @lru_cache(maxsize=64)
 def linear_step(alpha_z: float, beta_z: float, tau: float, h: float) -> tuple[NDArray, ...]:
-    """Exact one-step map of the error system over a step h [s] with first-order-hold forcing.
+    """Exact one-step map of the error system over a step with first-order-hold forcing.
 
-    The state is x = (y − g, z). Returns ``(Φ (2, 2), Γ0 (2,), Γ1 (2,))`` so that
-    ``x[k+1] = Φ x[k] + Γ0 f[k] + Γ1 f[k+1]`` holds exactly when f is linear on the step.
+    The state is x = (y − g, z); ``x[k+1] = Φ x[k] + Γ0 f[k] + Γ1 f[k+1]`` holds exactly when
+    f is linear on the step. Cached; the arrays are read-only.
+
+    Parameters
+    ----------
+    alpha_z, beta_z : float
+        Gains of the transformation system.
+    tau : float
+        Temporal scaling τ [s].
+    h : float
+        Step length [s].
+
+    Returns
+    -------
+    tuple of ndarray
+        Φ (2, 2), Γ0 (2,), Γ1 (2,).
     """
     a = np.array([[0.0, 1.0 / tau], [-alpha_z * beta_z / tau, -alpha_z / tau]])
     b = np.array([0.0, 1.0 / tau])
@@ -57,10 +72,28 @@ def linear_rollout(
     goals: NDArray,
     forcing: NDArray,
 ) -> tuple[NDArray, NDArray]:
-    """Roll out the linear transformation system, starting at rest, at times (N,) [s].
+    """Roll out the linear transformation system, starting at rest.
 
-    starts, goals (B, n); forcing (N, n) = f at the samples. Returns positions (B, N, n) and
-    velocities (B, N, n) [units/s]. Steps that differ by less than 1 ps share one map.
+    Steps that differ by less than 1 ps share one map.
+
+    Parameters
+    ----------
+    times : ndarray, shape (N,)
+        Sample times [s].
+    tau : float
+        Temporal scaling τ [s].
+    alpha_z, beta_z : float
+        Gains of the transformation system.
+    starts, goals : ndarray, shape (B, n)
+        Start and goal of each movement.
+    forcing : ndarray, shape (N, n)
+        f at the samples, linear in between.
+
+    Returns
+    -------
+    positions : ndarray, shape (B, N, n)
+    velocities : ndarray, shape (B, N, n)
+        [units/s].
     """
     lengths, which = np.unique(np.round(np.diff(times), 12), return_inverse=True)
     maps = np.stack([np.column_stack(linear_step(alpha_z, beta_z, tau, float(h))) for h in lengths])
@@ -83,9 +116,21 @@ def linear_rollout(
 def integrate_linear(maps, which, tau, starts, goals, forcing, positions, velocities):
     """Roll out the linear transformation system for B movements of dimension n.
 
-    maps (M, 2, 4): ``[Φ | Γ0 | Γ1]`` of `linear_step` for each distinct step length, and
-    which (N − 1,) the map of each step; tau [s]; starts, goals (B, n); forcing (N, n) = f
-    at the samples. Writes positions (B, N, n) and velocities (B, N, n) = z / τ.
+    Parameters
+    ----------
+    maps : array, shape (M, 2, 4)
+        ``[Φ | Γ0 | Γ1]`` of `linear_step` for each distinct step length.
+    which : array of int64, shape (N − 1,)
+        The map of each step.
+    tau : float
+        Temporal scaling τ [s].
+    starts, goals : array, shape (B, n)
+    forcing : array, shape (N, n)
+        f at the samples.
+    positions : array, shape (B, N, n)
+        Written: y.
+    velocities : array, shape (B, N, n)
+        Written: z / τ.
     """
     n_batch, n_dims = starts.shape
     n_steps = forcing.shape[0] - 1
@@ -108,55 +153,77 @@ def integrate_linear(maps, which, tau, starts, goals, forcing, positions, veloci
 
 
 @njit(cache=True, inline="always")
-def _multiply(a0, a1, a2, a3, b0, b1, b2, b3):
-    return (
-        a0 * b0 - a1 * b1 - a2 * b2 - a3 * b3,
-        a0 * b1 + a1 * b0 + a2 * b3 - a3 * b2,
-        a0 * b2 - a1 * b3 + a2 * b0 + a3 * b1,
-        a0 * b3 + a1 * b2 - a2 * b1 + a3 * b0,
-    )
+def _rotation_vector_to_goal(g, q, shortest):
+    """2 log(g ∗ q̄): the rotation vector [rad] (base frame) from q to g.
 
+    Parameters
+    ----------
+    g, q : tuple of 4 float
+        Unit quaternions (w, x, y, z).
+    shortest : bool
+        The sign-aware rotation (angle ≤ π); otherwise the signs of g and q decide, as in
+        Ude et al., and the angle reaches 2π, so that a movement demonstrated through more
+        than half a turn keeps its way round.
 
-@njit(cache=True, inline="always")
-def _rotation_vector_to_goal(g, q0, q1, q2, q3, shortest):
-    """2 log(g ∗ q̄) for the quaternion q = (q0, q1, q2, q3).
-
-    shortest: the sign-aware rotation (angle ≤ π); otherwise the signs of g and q decide,
-    as in Ude et al., and the angle reaches 2π, so that a movement demonstrated through more
-    than half a turn keeps its way round.
+    Returns
+    -------
+    tuple of 3 float
     """
-    r0, r1, r2, r3 = _multiply(g[0], g[1], g[2], g[3], q0, -q1, -q2, -q3)
-    if shortest and r0 < 0.0:
-        r0, r1, r2, r3 = -r0, -r1, -r2, -r3
-    norm_v = math.sqrt(r1 * r1 + r2 * r2 + r3 * r3)
-    if norm_v < 1e-12 and r0 > 0.0:
-        scale = 2.0 / r0
-    elif norm_v == 0.0:
-        scale = 0.0
-    else:
-        scale = 2.0 * math.atan2(norm_v, r0) / norm_v
-    return r1 * scale, r2 * scale, r3 * scale
+    r = multiply(g, conjugate(q))
+    if shortest:
+        r = canonical(r)
+    v0, v1, v2 = log(r)
+    return 2.0 * v0, 2.0 * v1, 2.0 * v2
 
 
 @njit(cache=True, inline="always")
-def _rotate_by(w0, w1, w2, step, q0, q1, q2, q3):
-    """exp(step/2 · ω) ∗ q: q turned by the rotation vector step · ω (ω = w0, w1, w2)."""
-    v0 = 0.5 * step * w0
-    v1 = 0.5 * step * w1
-    v2 = 0.5 * step * w2
-    angle = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
-    sinc = 1.0 - angle * angle / 6.0 if angle < 1e-8 else math.sin(angle) / angle
-    p0, p1, p2, p3 = _multiply(math.cos(angle), sinc * v0, sinc * v1, sinc * v2, q0, q1, q2, q3)
-    norm = math.sqrt(p0 * p0 + p1 * p1 + p2 * p2 + p3 * p3)
-    return p0 / norm, p1 / norm, p2 / norm, p3 / norm
+def _rotate_by(omega, step, q):
+    """exp(step/2 · ω) ∗ q, renormalised: q turned by the rotation vector step · ω.
+
+    Parameters
+    ----------
+    omega : tuple of 3 float
+        Angular velocity ω [rad/s] (base frame).
+    step : float
+        Time step [s].
+    q : tuple of 4 float
+        Unit quaternion (w, x, y, z).
+
+    Returns
+    -------
+    tuple of 4 float
+    """
+    half = 0.5 * step
+    turn = exp((half * omega[0], half * omega[1], half * omega[2]))
+    return normalize(multiply(turn, q))
 
 
 @njit(cache=True, inline="always")
 def _eta_rate(forcing, k, fraction, g, gains, q, eta):
-    """η̇ = (α_z (β_z 2 log(g ∗ q̄) − η) + f) / τ for gains = (τ, α_z, β_z), q and η tuples,
-    with f linear between samples k and k + 1 and taken `fraction` of the way."""
+    """η̇ = (α_z (β_z 2 log(g ∗ q̄) − η) + f) / τ, with f linear between samples k and k + 1.
+
+    Parameters
+    ----------
+    forcing : array, shape (N, 3)
+        f at the samples.
+    k : int
+        The sample interval.
+    fraction : float
+        How far into it, in [0, 1).
+    g, q : tuple of 4 float
+        Goal and current unit quaternions.
+    gains : tuple of 3 float
+        (τ [s], α_z, β_z).
+    eta : tuple of 3 float
+        η = τ ω [rad].
+
+    Returns
+    -------
+    tuple of 3 float
+        η̇ [rad/s].
+    """
     tau, alpha_z, beta_z = gains
-    e0, e1, e2 = _rotation_vector_to_goal(g, q[0], q[1], q[2], q[3], False)
+    e0, e1, e2 = _rotation_vector_to_goal(g, q, False)
     f0 = forcing[k, 0] + fraction * (forcing[k + 1, 0] - forcing[k, 0])
     f1 = forcing[k, 1] + fraction * (forcing[k + 1, 1] - forcing[k, 1])
     f2 = forcing[k, 2] + fraction * (forcing[k + 1, 2] - forcing[k, 2])
@@ -173,52 +240,70 @@ def integrate_quaternion(
 ):
     """Roll out the quaternion DMP of Ude et al. for B movements (RKMK2 with substeps).
 
-    times (N,) [s]; start, goal (B, 4) unit quaternions (w, x, y, z); forcing (N, 3) = f at
-    the samples, linear in between; n_substeps per sample interval. Writes quaternions
-    (B, N, 4) and etas (B, N, 3) = τ ω, ω the angular velocity in the base frame [rad/s].
-    The movement starts at rest.
+    The movement starts at rest; f is linear between the samples.
+
+    Parameters
+    ----------
+    times : array, shape (N,)
+        Sample times [s].
+    tau : float
+        Temporal scaling τ [s].
+    alpha_z, beta_z : float
+        Gains of the transformation system.
+    n_substeps : int
+        RKMK2 steps per sample interval.
+    start, goal : array, shape (B, 4)
+        Unit quaternions (w, x, y, z).
+    forcing : array, shape (N, 3)
+        f at the samples.
+    quaternions : array, shape (B, N, 4)
+        Written: the unit quaternions (w, x, y, z) at the samples.
+    etas : array, shape (B, N, 3)
+        Written: η = τ ω, ω the angular velocity in the base frame [rad/s].
     """
     n_batch = start.shape[0]
     n_samples = times.shape[0]
     gains = (tau, alpha_z, beta_z)
     for b in range(n_batch):
-        g = goal[b]
-        q0, q1, q2, q3 = start[b, 0], start[b, 1], start[b, 2], start[b, 3]
-        n0 = n1 = n2 = 0.0
-        quaternions[b, 0, 0] = q0
-        quaternions[b, 0, 1] = q1
-        quaternions[b, 0, 2] = q2
-        quaternions[b, 0, 3] = q3
+        g = quat_of(goal[b])
+        q = quat_of(start[b])
+        eta = (0.0, 0.0, 0.0)
+        quaternions[b, 0, 0], quaternions[b, 0, 1], quaternions[b, 0, 2], quaternions[b, 0, 3] = q
         etas[b, 0, 0] = etas[b, 0, 1] = etas[b, 0, 2] = 0.0
         for k in range(n_samples - 1):
             h = (times[k + 1] - times[k]) / n_substeps
             for j in range(n_substeps):
                 # Stage 1 at the start of the substep, stage 2 at its midpoint.
-                q, eta = (q0, q1, q2, q3), (n0, n1, n2)
+                n0, n1, n2 = eta
                 d0, d1, d2 = _eta_rate(forcing, k, j / n_substeps, g, gains, q, eta)
-                m0, m1, m2, m3 = _rotate_by(n0 / tau, n1 / tau, n2 / tau, 0.5 * h, q0, q1, q2, q3)
+                mid_q = _rotate_by((n0 / tau, n1 / tau, n2 / tau), 0.5 * h, q)
                 h0, h1, h2 = n0 + 0.5 * h * d0, n1 + 0.5 * h * d1, n2 + 0.5 * h * d2
-                mid_q, mid_eta = (m0, m1, m2, m3), (h0, h1, h2)
+                mid_eta = (h0, h1, h2)
                 d0, d1, d2 = _eta_rate(forcing, k, (j + 0.5) / n_substeps, g, gains, mid_q, mid_eta)
-                q0, q1, q2, q3 = _rotate_by(h0 / tau, h1 / tau, h2 / tau, h, q0, q1, q2, q3)
-                n0, n1, n2 = n0 + h * d0, n1 + h * d1, n2 + h * d2
-            quaternions[b, k + 1, 0] = q0
-            quaternions[b, k + 1, 1] = q1
-            quaternions[b, k + 1, 2] = q2
-            quaternions[b, k + 1, 3] = q3
-            etas[b, k + 1, 0] = n0
-            etas[b, k + 1, 1] = n1
-            etas[b, k + 1, 2] = n2
+                q = _rotate_by((h0 / tau, h1 / tau, h2 / tau), h, q)
+                eta = (n0 + h * d0, n1 + h * d1, n2 + h * d2)
+            row = quaternions[b, k + 1]
+            row[0], row[1], row[2], row[3] = q
+            row = etas[b, k + 1]
+            row[0], row[1], row[2] = eta
 
 
 @njit(cache=True)
 def rotation_errors(targets, quaternions):
-    """2 log(t ∗ q̄) (N, 3): the shortest rotation vectors [rad] (base frame) that turn unit
-    quaternions (N, 4) onto targets (N, 4)."""
+    """2 log(t ∗ q̄): the shortest rotation vectors [rad] (base frame) that turn unit
+    quaternions onto targets.
+
+    Parameters
+    ----------
+    targets, quaternions : array, shape (N, 4)
+        Unit quaternions (w, x, y, z).
+
+    Returns
+    -------
+    array, shape (N, 3)
+    """
     out = np.empty((targets.shape[0], 3))
     for k in range(targets.shape[0]):
-        q = quaternions[k]
-        out[k, 0], out[k, 1], out[k, 2] = _rotation_vector_to_goal(
-            targets[k], q[0], q[1], q[2], q[3], True
-        )
+        g, q = quat_of(targets[k]), quat_of(quaternions[k])
+        out[k, 0], out[k, 1], out[k, 2] = _rotation_vector_to_goal(g, q, True)
     return out
