@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from numpy.testing import assert_allclose
 
 from hrca.control.admittance import (
     AdmittanceController,
@@ -14,7 +15,14 @@ from hrca.control.admittance import (
     tool_weight,
 )
 from hrca.errors import InvalidInputError
-from hrca.geometry import Pose, quat_angle, quat_exp, quat_multiply
+from hrca.geometry import (
+    Pose,
+    quat_angle,
+    quat_conjugate,
+    quat_exp,
+    quat_multiply,
+    quat_rotate,
+)
 
 PERIOD = 0.0035
 DOWN = np.array([0.0, 1.0, 0.0, 0.0])
@@ -40,8 +48,6 @@ def run(c, wrench, steps, pose=START, age=0.001, saturated=False):
 
 def sensor_wrench(force_base, torque_base=(0, 0, 0), pose=START):
     """What the sensor reads (sensor frame) for a push at the TCP given in the base frame."""
-    from hrca.geometry import quat_conjugate, quat_rotate
-
     q = quat_conjugate(pose.quaternion)
     force = quat_rotate(q, force_base)
     torque = quat_rotate(q, torque_base) - np.cross(SENSOR.position, force)
@@ -76,6 +82,24 @@ def test_rotation_is_updated_on_so3():
     axis = quat_multiply(q, quat_multiply([0, 0, 0, 1], q * [1, -1, -1, -1]))[1:]
     assert axis == pytest.approx([0.0, 0.0, -1.0], abs=1e-9)
     assert result.command.position == pytest.approx(START.position, abs=1e-12)
+
+
+def test_in_the_tool_frame_a_torque_turns_the_tool_about_its_own_axes():
+    """A torque about the tool's z (the bolt's axis), starting tilted: the tool turns about
+    that axis, which stays where it was, and the TCP does not move."""
+    gains = KTCGains(frame=ControlFrame.TOOL, dofs=(False,) * 3 + (True,) * 3, **NO_FILTER)
+    c = controller(gains, SafetyLimits(angular_speed=10, angular_acceleration=1e4))
+    tilted = Pose(START.position, quat_multiply(quat_exp([0.2, -0.1, 0.0]), DOWN))
+    c.reset(tilted)
+    result = run(c, np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.5]), 200, pose=tilted)
+    before = quat_rotate(tilted.quaternion, [0.0, 0.0, 1.0])
+    after = quat_rotate(result.command.quaternion, [0.0, 0.0, 1.0])
+    assert_allclose(after, before, rtol=0, atol=1e-9)
+    turned = 0.5 / gains.stiffness[5] + gains.accommodation[5] * 0.5 * PERIOD * 200  # [rad]
+    assert quat_angle(result.command.quaternion, tilted.quaternion) == pytest.approx(
+        turned, rel=1e-9
+    )
+    assert_allclose(result.command.position, tilted.position, rtol=0, atol=1e-12)
 
 
 @pytest.mark.parametrize(
@@ -165,9 +189,12 @@ def test_nan_in_the_pose_holds():
     assert np.all(np.isfinite(result.command.position))
 
 
-def test_gravity_compensation_removes_a_known_tool_load():
+@pytest.mark.parametrize("later", [False, True], ids=["at-construction", "set_load"])
+def test_gravity_compensation_removes_a_known_tool_load(later):
     load = ToolLoad(0.93, np.array([0.002, -0.001, 0.06]))
-    c = controller(KTCGains(**NO_FILTER), load=load)
+    c = controller(KTCGains(**NO_FILTER), load=None if later else load)
+    if later:
+        c.set_load(load)
     tilted = Pose(START.position, quat_multiply(quat_exp([0.2, -0.1, 0.0]), DOWN))
     c.reset(tilted)
     weight = tool_weight(

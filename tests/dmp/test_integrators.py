@@ -1,10 +1,17 @@
 """The compiled integrators against independent references."""
 
 import numpy as np
+import pytest
+from numpy.testing import assert_allclose
 from scipy.integrate import solve_ivp
 
-from hrca.dmp.integrators import integrate_quaternion, linear_rollout, linear_step
-from hrca.geometry import quat_angle, quat_exp, quat_log, quat_multiply
+from hrca.dmp.integrators import (
+    integrate_quaternion,
+    linear_rollout,
+    linear_step,
+    rotation_errors,
+)
+from hrca.geometry import quat_angle, quat_conjugate, quat_exp, quat_log, quat_multiply
 
 
 def test_linear_step_is_exact_for_a_ramp_of_forcing():
@@ -17,7 +24,7 @@ def test_linear_step_is_exact_for_a_ramp_of_forcing():
         return [x[1] / tau, (-a * b * x[0] - a * x[1] + f) / tau]
 
     reference = solve_ivp(rhs, (0, h), x0, rtol=1e-12, atol=1e-14).y[:, -1]
-    assert np.allclose(phi @ x0 + g0 * f0 + g1 * f1, reference, rtol=0, atol=1e-12)
+    assert_allclose(phi @ x0 + g0 * f0 + g1 * f1, reference, rtol=0, atol=1e-12)
 
 
 def test_linear_rollout_matches_an_ode_solver_with_smooth_forcing():
@@ -104,3 +111,31 @@ def test_linear_rollout_handles_uneven_steps():
     omega = a / (2 * tau)
     exact = (1 + omega * times) * np.exp(-omega * times)
     assert np.abs(positions[0, :, 0] - exact).max() <= 1e-10
+
+
+def test_rotation_errors_are_the_shortest_rotation_vectors(rng):
+    """2 log(t ∗ q̄) by the compiled residual against the numpy functions, with the signs of
+    targets and quaternions flipped at random (sign-aware), to 1e-15 rad (an ulp of π)."""
+    targets = quat_exp(rng.normal(0, 1.0, (200, 3)))
+    quaternions = quat_exp(rng.normal(0, 1.0, (200, 3)))
+    flipped = quaternions * rng.choice([-1.0, 1.0], (200, 1))
+    expected = 2.0 * quat_log(quat_multiply(targets, quat_conjugate(quaternions)))
+    assert_allclose(rotation_errors(targets, flipped), expected, rtol=0, atol=1e-15)
+    assert np.linalg.norm(expected, axis=1).max() > np.pi / 2  # beyond a quarter turn too
+
+
+def test_the_integrator_keeps_its_way_round_past_half_a_turn():
+    """Not sign-aware towards the goal: from 200° away (the start's sign chosen so the goal
+    is reached the long way round) the rollout turns through 200°, not the short 160°."""
+    axis = np.array([0.0, 0.0, 1.0])
+    start = quat_exp([0.5 * np.radians(200.0) * axis])
+    goal = np.array([[1.0, 0.0, 0.0, 0.0]])
+    times = np.linspace(0.0, 3.0, 3001)
+    quaternions = np.empty((1, times.size, 4))
+    etas = np.empty((1, times.size, 3))
+    integrate_quaternion(
+        times, 1.0, 25.0, 6.25, 1, start, goal, np.zeros((times.size, 3)), quaternions, etas
+    )
+    turned = np.degrees(np.sum(etas[0, 1:, 2] * np.diff(times)))  # ∫ ω_z dt, τ = 1
+    assert turned == pytest.approx(-200.0, abs=0.5)
+    assert quat_angle(quaternions[0, -1], goal[0]) < 1e-3
