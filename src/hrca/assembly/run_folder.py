@@ -21,7 +21,15 @@ def _pose(pose: Pose | None) -> dict[str, list[float]] | None:
 
 
 def run_document(outcome: TaskOutcome, extra: dict[str, Any] | None = None) -> dict[str, Any]:
-    """The JSON form of a run (SI units, base frame, quaternions w, x, y, z)."""
+    """The JSON form of a run (SI units, base frame, quaternions w, x, y, z).
+
+    Parameters
+    ----------
+    outcome : TaskOutcome
+        How the run ended.
+    extra : dict, optional
+        More top-level fields, written after the run's own.
+    """
     detections = outcome.detections
     holes = [] if detections is None else detections.holes
     return {
@@ -64,6 +72,15 @@ def run_document(outcome: TaskOutcome, extra: dict[str, Any] | None = None) -> d
 
 def write_run(out_dir: Path, outcome: TaskOutcome, extra: dict[str, Any] | None = None) -> None:
     """Write DIR/run.json and, if the insertion started, DIR/insertion.png.
+
+    Parameters
+    ----------
+    out_dir : pathlib.Path
+        The run's folder DIR (made if missing).
+    outcome : TaskOutcome
+        How the run ended.
+    extra : dict, optional
+        More top-level fields of run.json (`run_document`).
 
     Raises
     ------

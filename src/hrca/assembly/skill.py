@@ -34,8 +34,19 @@ REST_MARGIN = (0.1, 0.3)
 
 @dataclass(frozen=True)
 class SkillPlan:
-    """A movement planned from a skill: times (N,) [s] from its start, tool poses in the base
-    frame positions (N, 3) [m] and quaternions (N, 4) (w, x, y, z), and the goal."""
+    """A movement planned from a skill: tool poses in the base frame, and the goal.
+
+    Parameters
+    ----------
+    times : numpy.ndarray, (N,)
+        Times from the movement's start [s].
+    positions : numpy.ndarray, (N, 3)
+        Tool positions, base frame [m].
+    quaternions : numpy.ndarray, (N, 4)
+        Tool orientations, base frame (w, x, y, z).
+    goal : Pose
+        Where the tool ends, T_base_tool.
+    """
 
     times: NDArray
     positions: NDArray
@@ -83,9 +94,21 @@ class Skill(JsonDocument):
         source: dict[str, Any] | None = None,
         allow_incomplete: bool = False,
     ) -> Skill:
-        """Learn from a demonstration file's content: trims the rests at both ends and fits
-        the motion in the frame of `demo.hole`. `source` goes into the skill's record (with
-        ``file``, the demonstration's path, which `save` then never writes over).
+        """Learn from a demonstration file's content.
+
+        Trims the rests at both ends and fits the motion in the frame of `demo.hole`.
+
+        Parameters
+        ----------
+        demo : Demonstration
+            The demonstration.
+        n_basis : int
+            Number of basis functions of the DMP.
+        source : dict, optional
+            Goes into the skill's record (with ``file``, the demonstration's path, which
+            `save` then never writes over).
+        allow_incomplete : bool
+            Learn from a demonstration whose recording never finished.
 
         Raises
         ------
@@ -123,8 +146,13 @@ class Skill(JsonDocument):
         return cls(dmp, Pose(positions[-1], quaternions[-1]), info)
 
     def save(self, path: str | os.PathLike) -> None:
-        """Write the skill to `path` (atomic); never over the demonstration it was learned
-        from (``source["file"]``): InvalidInputError."""
+        """Write the skill to `path` (atomic).
+
+        Raises
+        ------
+        InvalidInputError
+            If `path` is the demonstration it was learned from (``source["file"]``).
+        """
         if "file" in self.source:
             refuse_same_file(path, self.source["file"], "the demonstration")
         super().save(path)
@@ -141,9 +169,26 @@ class Skill(JsonDocument):
         duration: float | None = None,
         settle: float = 0.5,
     ) -> SkillPlan:
-        """The movement from the tool's pose now to the hole at `T_base_hole`, every `dt` [s],
-        over `duration` [s] (default: the demonstration's), held for `settle` [s] at the end;
-        poses in the base frame."""
+        """The movement from the tool's pose now to the hole at `T_base_hole`.
+
+        Parameters
+        ----------
+        T_base_tool : Pose
+            The tool's pose now.
+        T_base_hole : Pose
+            The target hole.
+        dt : float
+            Time step [s].
+        duration : float, optional
+            Duration of the movement [s] (default: the demonstration's).
+        settle : float
+            Hold at the goal at the end [s].
+
+        Returns
+        -------
+        SkillPlan
+            Poses in the base frame.
+        """
         T_hole_base = T_base_hole.inverse()
         start = T_hole_base @ T_base_tool
         tau = self.dmp.tau if duration is None else duration
@@ -179,8 +224,10 @@ class Skill(JsonDocument):
 
 
 def _moving_span(times: NDArray, positions: NDArray) -> slice:
-    """The samples from a little before the first to a little after the last one at which the
-    tool moves faster than MOVING_SPEED."""
+    """The samples from a little before the first to a little after the last moving one.
+
+    Moving: the tool moves faster than MOVING_SPEED.
+    """
     if times.size < 3:
         raise InvalidInputError(f"the demonstration has only {times.size} samples")
     speed = np.linalg.norm(np.gradient(positions, times, axis=0), axis=1)

@@ -73,15 +73,26 @@ PROMPTS = {
 
 
 class TaskObserver:
-    """What a running task reports, as it happens; every method does nothing unless
-    overridden (`hrca.cell.assembly` turns them into events)."""
+    """What a running task reports, as it happens.
+
+    Every method does nothing unless overridden (`hrca.cell.assembly` turns them into events).
+    """
 
     def step(self, step: Step, prompt: str) -> None:
         """The task entered `step`; `prompt` says what the worker must do."""
 
     def cycle(self, state: RobotState, command: Pose, wrench: Wrench | None) -> None:
-        """One control cycle: what the robot measured, what was commanded, the F/T reading
-        where one was taken."""
+        """One control cycle: what the robot measured, what was commanded, the F/T reading.
+
+        Parameters
+        ----------
+        state : RobotState
+            What the robot measured.
+        command : Pose
+            The tool pose commanded, T_base_tool.
+        wrench : Wrench or None
+            The F/T reading (sensor frame), where one was taken.
+        """
 
     def frame(self, frame: RGBDFrame, detections: HoleDetections, target: int | None) -> None:
         """The camera's frame, the holes found in it and the target chosen (None: none)."""
@@ -94,16 +105,32 @@ class TaskObserver:
 class TaskSettings:
     """How the task runs (SI units).
 
-    pedal_timeout [s]: longest wait for each pedal press; stiffness (6,): the insertion's
-    Cartesian stiffness, tool frame [N/m ×3, N·m/rad ×3]; force_limit [N]: a contact force
-    (change since the start of the insertion) above it aborts the insertion; back_off [m]:
-    how far the tool backs off along the hole's axis then; success_depth [m]: how far below
-    the opening the bolt's tip must end; success_lateral [m]: how far off the axis it may
-    end; duration [s]: the skill's duration (None: the demonstration's); settle [s]: hold at
-    the goal before checking; min_confidence: detections below it are ignored; retract [m]:
-    how far the tool withdraws along the axis after release; workspace (2, 3) [m]: the box
-    (base frame, lower and upper corner) the whole planned movement must stay in, where the
-    arm reaches with the bolt pointing down.
+    Parameters
+    ----------
+    pedal_timeout : float
+        Longest wait for each pedal press [s].
+    stiffness : tuple of float, (6,)
+        The insertion's Cartesian stiffness, tool frame [N/m ×3, N·m/rad ×3].
+    force_limit : float
+        A contact force (change since the start of the insertion) above it aborts the
+        insertion [N].
+    back_off : float
+        How far the tool then backs off along the hole's axis [m].
+    success_depth : float
+        How far below the opening the bolt's tip must end [m].
+    success_lateral : float
+        How far off the hole's axis the tip may end [m].
+    duration : float or None
+        The skill's duration [s] (None: the demonstration's).
+    settle : float
+        Hold at the goal before checking [s].
+    min_confidence : float
+        Detections below it are ignored.
+    retract : float
+        How far the tool withdraws along the hole's axis after release [m].
+    workspace : tuple, (2, 3)
+        The box the whole planned movement must stay in, lower and upper corner, base frame
+        [m]: where the arm reaches with the bolt pointing down.
     """
 
     pedal_timeout: float = 60.0
@@ -123,7 +150,17 @@ class TaskSettings:
 
 @dataclass(frozen=True)
 class StepRecord:
-    """One step as it ran: its name, start and end [s], and what it said."""
+    """One step as it ran.
+
+    Parameters
+    ----------
+    step : str
+        The step's name (`Step.value`).
+    start, end : float
+        When it began and ended, robot time [s] (end NaN while it runs).
+    message : str
+        What it said when it ended.
+    """
 
     step: str
     start: float
@@ -135,11 +172,32 @@ class StepRecord:
 class TaskOutcome:
     """How a run ended, with what it saw and did.
 
-    success: the bolt was inserted, held and released; step: the last step (DONE or FAILED);
-    message: why it ended; hole: the target index; T_base_hole: the target as localised;
-    detections: what the camera found; log: the steps; times (N,) [s], commanded and
-    measured tool positions (N, 3) [m] and wrenches (N, 6) [N, N·m, sensor frame] of the
-    insertion; hold_displacement [m]: how far the bolt moved while held.
+    Parameters
+    ----------
+    success : bool
+        The bolt was inserted, held and released.
+    step : Step
+        The last step (DONE or FAILED).
+    message : str
+        Why it ended.
+    hole : int or None
+        The target hole's index.
+    T_base_hole : Pose or None
+        The target as localised, base frame.
+    detections : HoleDetections or None
+        What the camera found.
+    log : list of StepRecord
+        The steps.
+    times : numpy.ndarray, (N,)
+        Robot time of each cycle of the insertion [s].
+    commanded, measured : numpy.ndarray, (N, 3)
+        Commanded and measured tool positions of the insertion, base frame [m].
+    wrenches : numpy.ndarray, (N, 6)
+        F/T readings of the insertion, sensor frame [N, N·m].
+    hold_displacement : float or None
+        How far the bolt moved while held [m].
+    final_pose : Pose or None
+        The tool's pose when the run ended, T_base_tool.
     """
 
     success: bool = False
@@ -164,8 +222,27 @@ class StepFailedError(HrcaError):
 class AssemblyTask:
     """The task on one cell: robot, wrist sensor, camera, pedal and (optionally) gripper.
 
-    `observer` hears of every step, control cycle, camera frame and safety stop as it
-    happens (default: no one).
+    Parameters
+    ----------
+    robot : Robot
+        The arm.
+    sensor : ForceTorqueSensor
+        The wrist F/T sensor.
+    camera : RGBDCamera
+        The camera that localises the holes.
+    pedal : StepSignal
+        The worker's pedal.
+    detector : Detector
+        Finds the holes in a camera frame.
+    skill : Skill
+        The insertion skill.
+    gripper : Gripper, optional
+        Lets go of the bolt in RELEASE (None: nothing to let go).
+    settings : TaskSettings, optional
+        How the task runs (default: `TaskSettings()`).
+    observer : TaskObserver, optional
+        Hears of every step, control cycle, camera frame and safety stop as it happens
+        (default: no one).
     """
 
     def __init__(
@@ -188,7 +265,13 @@ class AssemblyTask:
         self.observer = observer or TaskObserver()
 
     def run(self, hole: int | None = None, rng: np.random.Generator | None = None) -> TaskOutcome:
-        """Run the task once, for hole `hole` (None: one of those found, drawn with `rng`)."""
+        """Run the task once, for hole `hole` (None: one of those found, drawn with `rng`).
+
+        Returns
+        -------
+        TaskOutcome
+            How it ended; a failure ends in FAILED with the robot holding, not in an error.
+        """
         outcome = TaskOutcome()
         step = Step.WAIT_FOR_BAR
         try:
@@ -342,8 +425,10 @@ class AssemblyTask:
     def _wait_for_pedal(
         self, what: str, pose: Pose | None = None, every_cycle: Callable[[], None] | None = None
     ) -> None:
-        """Hold `pose` (default: where the tool is) cycle by cycle until the pedal is pressed;
-        raises StepFailedError after the timeout."""
+        """Hold `pose` (default: where the tool is) cycle by cycle until the pedal is pressed.
+
+        Raises StepFailedError after the timeout.
+        """
         robot = self.robot
         pose = pose or robot.hold().tool
         start = robot.state().time
@@ -358,9 +443,11 @@ class AssemblyTask:
                 )
 
     def _back_off(self, T_base_hole: Pose, commanded: Pose) -> None:
-        """Withdraw slowly along the hole's axis, from the last `commanded` pose to
-        `back_off` above where the tool is (in stiffness mode the two differ by the
-        spring's stretch)."""
+        """Withdraw slowly along the hole's axis, from the last `commanded` pose.
+
+        To `back_off` above where the tool is (in stiffness mode the two differ by the
+        spring's stretch).
+        """
         tool = self.robot.state().tool
         up = quat_rotate(T_base_hole.quaternion, [0.0, 0.0, self.settings.back_off])
         goal = Pose(tool.position + up, tool.quaternion)

@@ -33,6 +33,8 @@ class BackdriveMode:
     model : DriveTrain, optional
         Friction and reflected inertia per joint (default `DRIVE_TRAIN`).
 
+    Notes
+    -----
     `enter()` turns every actuator off (joint servos and the Cartesian spring) and gives the
     arm's 6 dofs the model's Coulomb friction, viscous friction and armature; `exit()` puts
     back what was there and makes the actuators hold where the arm is now. A `SimRobot` on the
@@ -73,8 +75,10 @@ class BackdriveMode:
         m.dof_solimp[:_N] = FRICTION_SOLIMP
 
     def exit(self) -> None:
-        """Restore the drive train and the actuators, holding the current pose (does nothing
-        if not active)."""
+        """Restore the drive train and the actuators, holding the current pose.
+
+        Does nothing if not active.
+        """
         if self._saved is None:
             return
         m, d = self.cell.model, self.cell.data

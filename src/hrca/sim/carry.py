@@ -13,8 +13,10 @@ from hrca.sim.cell import SimCell
 
 
 def move_bar(cell: SimCell, T_base_fixture: Pose) -> None:
-    """Put the stationary gripper with its bar at `T_base_fixture`; the camera sees it there
-    from the next frame on (the physics is not stepped)."""
+    """Put the stationary gripper with its bar at `T_base_fixture`.
+
+    The camera sees it there from the next frame on (the physics is not stepped).
+    """
     model = cell.model
     T_base_bar = T_base_fixture @ Pose([cell.scene.slide, 0.0, 0.0])
     for name, pose in (("fixture", T_base_fixture), ("bar", T_base_bar)):

@@ -82,8 +82,13 @@ class SimCell:
         return float(self.data.time)
 
     def reset(self, joints: NDArray | None = None) -> None:
-        """Back to t = 0 with the arm at rest at `joints` (default: home, tool down) and the
-        bolt held in the gripper."""
+        """Back to t = 0, the arm at rest and the bolt held in the gripper.
+
+        Parameters
+        ----------
+        joints : numpy.ndarray, (6,), optional
+            The arm's joint angles [rad] (default: home, tool down).
+        """
         self.model.eq_data[self.grip_weld] = self._grip_relpose
         mujoco.mj_resetData(self.model, self.data)
         if joints is None:
@@ -108,8 +113,11 @@ class SimCell:
         self._listeners.append(listener)
 
     def step(self, n: int = 1) -> None:
-        """Advance the physics by n steps; positions (poses of bodies and sites) are then
-        those of the new state (mj_step leaves them one step behind)."""
+        """Advance the physics by `n` steps.
+
+        Positions (poses of bodies and sites) are then those of the new state (mj_step leaves
+        them one step behind).
+        """
         for _ in range(n):
             self._apply_push()
             self._carry_bolt()
@@ -127,15 +135,19 @@ class SimCell:
         self.step(max(0, int(np.ceil((time - self.time) / self.timestep - 1e-6))))
 
     def tool_pose(self) -> Pose:
-        """T_base_tool: the TCP of the gripper, z along the bolt out of the tool. It is where
-        the centre of the held bolt's tip is (to the weld's ~1e-6 m); after a release it stays
-        the gripper's point, so the robot is commanded the same way with or without the
-        bolt."""
+        """T_base_tool: the TCP of the gripper, z along the bolt out of the tool.
+
+        It is where the centre of the held bolt's tip is (to the weld's ~1e-6 m); after a
+        release it stays the gripper's point, so the robot is commanded the same way with or
+        without the bolt.
+        """
         return self._site_pose(self.tcp_site)
 
     def bolt_pose(self) -> Pose:
-        """Ground truth T_base_bolt: the centre of the bolt's tip face, z along the bolt away
-        from its head; equal to `tool_pose()` while held (for tests and evaluation only)."""
+        """Ground truth T_base_bolt: the centre of the bolt's tip face, z away from its head.
+
+        Equal to `tool_pose()` while held (for tests and evaluation only).
+        """
         return self._site_pose(self.bolt_tip_site)
 
     def tool_velocity(self) -> tuple[NDArray, NDArray]:
@@ -152,8 +164,15 @@ class SimCell:
         return Pose.trusted(self.data.site_xpos[site], quaternion)
 
     def push(self, force: NDArray, torque: NDArray | None = None) -> None:
-        """Apply a force (3,) [N] at the TCP and a torque (3,) [N·m], both in the base frame,
-        until changed (a person's hand on the tool). push(zeros) lets go."""
+        """Apply a force and a torque at the TCP until changed (a person's hand on the tool).
+
+        Parameters
+        ----------
+        force : numpy.ndarray, (3,)
+            Force at the TCP, base frame [N]; ``push(zeros)`` lets go.
+        torque : numpy.ndarray, (3,), optional
+            Torque, base frame [N·m] (default: none).
+        """
         self._push[:3] = finite_array("force", force, (3,))
         self._push[3:] = 0.0 if torque is None else finite_array("torque", torque, (3,))
         self._pushing = bool(np.any(self._push))
@@ -169,10 +188,12 @@ class SimCell:
         self.data.xfrc_applied[self.gripper_body, 3:] = torque + cross(arm, force)
 
     def _carry_bolt(self) -> None:
-        """While held, the arm's gravity compensation carries the bolt too (as it carried the
-        bolt when it was part of the gripper): the bolt's weight, lifted at its centre of mass
-        through the gripper's joints (arm joint torques in qfrc_applied). The weight itself
-        still reaches the F/T sensor through the weld."""
+        """While held, the arm's gravity compensation carries the bolt too.
+
+        As it carried the bolt when it was part of the gripper: the bolt's weight, lifted at
+        its centre of mass through the gripper's joints (arm joint torques in qfrc_applied).
+        The weight itself still reaches the F/T sensor through the weld.
+        """
         load = self._bolt_load
         load[:] = 0.0
         if self.bolt_held:
@@ -190,8 +211,10 @@ class SimCell:
         self.data.qfrc_applied[:] = load
 
     def hole_tool_pose(self, hole: int, height: float = 0.0) -> Pose:
-        """Ground truth: the tool pose with the bolt tip `height` [m] above the opening of
-        `hole`, bolt along the hole axis (for tests and evaluation only)."""
+        """Ground truth T_base_tool with the bolt tip `height` [m] above the opening of `hole`.
+
+        The bolt along the hole's axis (for tests and evaluation only).
+        """
         T_base_hole = self.scene.hole_poses()[hole]
         flip = Pose([0.0, 0.0, height], [0.0, 1.0, 0.0, 0.0])  # tool z = −hole z
         return T_base_hole @ flip
@@ -209,7 +232,13 @@ class SimCell:
 
 
 class SimClock(Clock):
-    """Simulated time: `sleep` advances the physics."""
+    """Simulated time: `sleep` advances the physics.
+
+    Parameters
+    ----------
+    cell : SimCell
+        The cell whose physics keeps the time.
+    """
 
     def __init__(self, cell: SimCell) -> None:
         self.cell = cell

@@ -47,14 +47,14 @@ class DriveTrain:
 
     Parameters
     ----------
-    coulomb : (6,) [N·m]
-        Coulomb (breakaway and sliding) friction torque.
-    viscous : (6,) [N·m·s/rad]
-        Viscous friction.
-    gear_ratio : (6,)
+    coulomb : tuple of float, (6,)
+        Coulomb (breakaway and sliding) friction torque [N·m].
+    viscous : tuple of float, (6,)
+        Viscous friction [N·m·s/rad].
+    gear_ratio : tuple of float, (6,)
         Reducer ratio (motor turns per joint turn).
-    rotor_inertia : (6,) [kg·m²]
-        Inertia of the motor's rotor (with brake and the reducer's input), motor side.
+    rotor_inertia : tuple of float, (6,)
+        Inertia of the motor's rotor (with brake and the reducer's input), motor side [kg·m²].
     """
 
     coulomb: tuple[float, ...] = (20.0, 20.0, 16.0, 4.0, 4.0, 2.0)
@@ -75,9 +75,20 @@ class DriveTrain:
         return np.square(self.gear_ratio) * np.asarray(self.rotor_inertia)
 
     def breakaway_force(self, jacobian: ArrayLike, direction: ArrayLike) -> float:
-        """Smallest pure force [N] at the tool along `direction` (3,) (base frame, any
-        length) that makes a joint slip, for the tool Jacobian (6, 6) (base frame, rows
-        linear then angular, as from mj_jacSite)."""
+        """Smallest pure force [N] at the tool along `direction` that makes a joint slip.
+
+        Parameters
+        ----------
+        jacobian : array_like, (6, 6)
+            The tool Jacobian, base frame, rows linear then angular (as from mj_jacSite).
+        direction : array_like, (3,)
+            Direction of the force, base frame, any length.
+
+        Returns
+        -------
+        float
+            The force [N] (inf if no joint is loaded by it).
+        """
         jacobian, d = _checked(jacobian, direction)
         load = np.abs(jacobian[:3].T @ d)  # joint torques per newton [N·m/N]
         coulomb = np.asarray(self.coulomb)
@@ -87,9 +98,22 @@ class DriveTrain:
         return float(np.min(coulomb[moving] / load[moving]))
 
     def translation_force(self, jacobian: ArrayLike, direction: ArrayLike) -> float:
-        """Force [N] along `direction` (3,) (base frame) needed to start translating the tool
-        along it without turning it (virtual work against the Coulomb torques), for the tool
-        Jacobian (6, 6) (base frame, linear rows first)."""
+        """Force [N] along `direction` needed to start translating the tool along it.
+
+        Without turning the tool: virtual work against the Coulomb torques.
+
+        Parameters
+        ----------
+        jacobian : array_like, (6, 6)
+            The tool Jacobian, base frame, linear rows first.
+        direction : array_like, (3,)
+            Direction of the translation, base frame, any length.
+
+        Raises
+        ------
+        InvalidInputError
+            If the Jacobian is singular.
+        """
         jacobian, d = _checked(jacobian, direction)
         try:
             joint_rates = np.linalg.solve(jacobian, np.concatenate((d, np.zeros(3))))

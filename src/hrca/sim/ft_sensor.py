@@ -25,7 +25,7 @@ from hrca.sim.cell import SimCell
 class ForceTorqueModel:
     """Parameters of the sensor model.
 
-    Attributes
+    Parameters
     ----------
     rate : float
         Samples per second [Hz].
@@ -155,7 +155,18 @@ class SimForceTorqueSensor(ForceTorqueSensor):
         return Wrench(time, value[:3], value[3:], saturated)
 
     def tare(self, n_samples: int = 50) -> Wrench:
-        """Take the mean of the last `n_samples` samples as the new zero; returns it."""
+        """Take the mean of the last `n_samples` samples as the new zero.
+
+        Returns
+        -------
+        Wrench
+            The new zero (the bias taken off every reading), sensor frame.
+
+        Raises
+        ------
+        InvalidInputError
+            If `n_samples` is not between 1 and the number of samples taken so far.
+        """
         if not 1 <= n_samples <= len(self._samples):
             raise InvalidInputError(
                 f"tare needs 1 to {len(self._samples)} samples (those taken so far), "

@@ -33,7 +33,7 @@ class SimGripper(Gripper):
         when the call began, cycle by cycle (as on the real cell).
     duration : float
         How long opening or closing takes [s].
-    reach : (float, float)
+    reach : tuple of float, (2,)
         How far the bolt's tip may be from the TCP for `grip` to take it [m]: across the
         tool axis (between the fingers) and along it (the fingers' length).
     """

@@ -22,12 +22,14 @@ class InverseKinematics:
         The site to place (the TCP).
     joints : sequence of str
         The arm's joints, whose qpos are solved for (the first six of qpos here).
-    limits : ndarray (6, 2)
-        Joint limits [rad].
+    limits : numpy.ndarray, (6, 2)
+        Joint limits, lower and upper [rad].
     damping : float
         Damping λ of the least-squares step [m or rad].
     tolerance : float
         Convergence on position [m] and rotation [rad].
+    max_iterations : int
+        Most least-squares steps before `solve` gives up.
     """
 
     def __init__(
@@ -64,8 +66,14 @@ class InverseKinematics:
         return self.data.site_xpos[self.site].copy(), quaternion
 
     def solve(self, target: Pose, start: NDArray) -> NDArray:
-        """Joint positions (6,) [rad] that reach `target` from `start` (6,), the nearest
-        solution by continuity.
+        """Joint positions (6,) [rad] that reach `target` from `start`.
+
+        Parameters
+        ----------
+        target : Pose
+            The site's pose to reach, base frame.
+        start : numpy.ndarray, (6,)
+            Joint positions to start from [rad]; the solution is the nearest by continuity.
 
         Raises
         ------

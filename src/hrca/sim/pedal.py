@@ -11,7 +11,13 @@ from hrca.validation import positive_float
 
 
 class SimStepSignal(StepSignal):
-    """Presses queued now (`press`) or at a simulated time (`press_at`)."""
+    """Presses queued now (`press`) or at a simulated time (`press_at`).
+
+    Parameters
+    ----------
+    cell : SimCell
+        The cell whose physics steps bring the scheduled presses.
+    """
 
     def __init__(self, cell: SimCell) -> None:
         self.cell = cell

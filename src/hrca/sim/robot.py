@@ -39,7 +39,7 @@ class SimRobot(Robot):
         The simulation it moves in.
     period : float
         Control period [s]; each command runs the physics until the next multiple of it.
-    max_step : (float, float)
+    max_step : tuple of float, (2,)
         Largest change of commanded pose per cycle [m], [rad]; larger ones are refused.
     """
 
@@ -86,8 +86,18 @@ class SimRobot(Robot):
         )
 
     def command(self, T_base_tool: Pose) -> RobotState:
-        """Track `T_base_tool` for one control period (see `Robot.command`). In stiffness
-        mode the pose anchors the Cartesian spring and the arm is not solved for."""
+        """Track `T_base_tool` for one control period (see `Robot.command`).
+
+        In stiffness mode the pose anchors the Cartesian spring and the arm is not solved for.
+
+        Raises
+        ------
+        InvalidInputError
+            If `T_base_tool` is not a Pose.
+        UnreachablePoseError
+            If the pose is farther than `max_step` from the previous command, or (position
+            mode) no joint solution reaches it; the arm holds for the cycle.
+        """
         if not isinstance(T_base_tool, Pose):
             raise InvalidInputError(f"command needs a Pose, got {type(T_base_tool).__name__}")
         distance = float(np.linalg.norm(T_base_tool.position - self._commanded.position))
@@ -118,8 +128,11 @@ class SimRobot(Robot):
         return self.state()
 
     def _set_spring_target(self, pose: Pose, previous: Pose | None = None) -> None:
-        """Move the spring's anchor to `pose`; with the previous anchor, feed its velocity
-        (in its own frame) forward to the damper."""
+        """Move the spring's anchor to `pose`.
+
+        With the `previous` anchor, its velocity (in its own frame) is fed forward to the
+        damper.
+        """
         data = self.cell.data
         data.mocap_pos[0] = pose.position
         data.mocap_quat[0] = pose.quaternion
@@ -137,8 +150,20 @@ class SimRobot(Robot):
         )
 
     def set_mode(self, mode: RobotMode, stiffness: NDArray | None = None) -> None:
-        """Position mode, or stiffness mode with diagonal stiffness (6,) in the tool frame:
-        [N/m] × 3, [N·m/rad] × 3."""
+        """Position mode, or stiffness mode with a diagonal stiffness.
+
+        Parameters
+        ----------
+        mode : RobotMode
+            POSITION or STIFFNESS.
+        stiffness : numpy.ndarray, (6,), optional
+            The stiffness of stiffness mode, tool frame [N/m ×3, N·m/rad ×3], ≥ 0.
+
+        Raises
+        ------
+        InvalidInputError
+            If `mode` is not a RobotMode, or stiffness mode lacks a valid `stiffness`.
+        """
         model = self.cell.model
         n = len(JOINT_NAMES)
         if mode is RobotMode.STIFFNESS:

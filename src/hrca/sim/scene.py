@@ -19,8 +19,26 @@ from hrca.randomness import Stream, stream
 
 @dataclass(frozen=True)
 class BarGeometry:
-    """The bar [m]: length × width × thickness, three through holes on its centre line,
-    `hole_spacing` apart, of diameter bolt + `clearance`."""
+    """The bar and its through holes on its centre line.
+
+    Parameters
+    ----------
+    length, width, thickness : float
+        The bar's size [m].
+    hole_spacing : float
+        Distance between neighbouring holes [m].
+    bolt_diameter : float
+        The bolt's diameter [m].
+    clearance : float
+        Hole diameter less the bolt's [m].
+    n_holes : int
+        Number of holes.
+
+    Raises
+    ------
+    InvalidInputError
+        If the clearance is not in (0, bolt_diameter), or the holes do not fit the bar.
+    """
 
     length: float = 0.200
     width: float = 0.030
@@ -47,14 +65,25 @@ class BarGeometry:
         return 0.5 * (self.bolt_diameter + self.clearance)
 
     def hole_offsets(self) -> np.ndarray:
-        """x of each hole centre in the bar frame [m] (n_holes,)."""
+        """x of each hole centre in the bar frame (n_holes,) [m]."""
         return (np.arange(self.n_holes) - (self.n_holes - 1) / 2) * self.hole_spacing
 
 
 @dataclass(frozen=True)
 class PlacementRanges:
-    """Where the worker may put the stationary gripper with the bar: its centre x, y [m] and
-    yaw [deg] on the table, how far the bar may slide in its jaws [m], and its height [m]."""
+    """Where the worker may put the stationary gripper with the bar.
+
+    Parameters
+    ----------
+    x, y : tuple of float, (2,)
+        Range of its centre on the table, base frame [m].
+    yaw_deg : tuple of float, (2,)
+        Range of its turn about the vertical [deg].
+    slide : tuple of float, (2,)
+        Range of how far the bar slides in its jaws, along the bar [m].
+    bar_top : float
+        Height of the bar's top face above the table (base frame z) [m].
+    """
 
     x: tuple[float, float] = (0.46, 0.54)
     y: tuple[float, float] = (-0.06, 0.06)
@@ -65,7 +94,23 @@ class PlacementRanges:
 
 @dataclass(frozen=True)
 class Appearance:
-    """How the scene looks: light position [m] and brightness, and colours (RGBA)."""
+    """How the scene looks: the light, and colours.
+
+    Parameters
+    ----------
+    light_position : tuple of float, (3,)
+        The spot light's position, base frame [m].
+    light_intensity : float
+        Its brightness (diffuse, 0–1).
+    ambient : float
+        Ambient light of the headlight (0–1).
+    bar_rgba : tuple of float, (4,)
+        The bar's colour (RGBA, 0–1).
+    table_rgb1, table_rgb2 : tuple of float, (3,)
+        The two colours of the table's checker texture (RGB, 0–1).
+    fixture_rgba : tuple of float, (4,)
+        The stationary gripper's colour (RGBA, 0–1).
+    """
 
     light_position: tuple[float, float, float] = (0.5, -0.2, 1.2)
     light_intensity: float = 0.7
@@ -78,7 +123,23 @@ class Appearance:
 
 @dataclass(frozen=True)
 class Scene:
-    """One placement of the bar: T_base_bar, the target hole and the look of the cell."""
+    """One placement of the bar: T_base_bar, the target hole and the look of the cell.
+
+    Parameters
+    ----------
+    seed : int
+        The seed it was drawn from.
+    T_base_bar : Pose
+        The bar frame (centre of its top face, x along it, z up) in the base frame.
+    target_hole : int
+        Index of the hole to insert into.
+    bar : BarGeometry
+        The bar.
+    appearance : Appearance
+        The look of the cell.
+    slide : float
+        How far the bar sits along its x from the stationary gripper's centre [m].
+    """
 
     seed: int
     T_base_bar: Pose
@@ -102,7 +163,19 @@ def sample_scene(
     bar: BarGeometry | None = None,
     randomize_appearance: bool = True,
 ) -> Scene:
-    """A random placement (and look) of the bar, reproducible from `seed` (an int ≥ 0)."""
+    """A random placement (and look) of the bar, reproducible from `seed`.
+
+    Parameters
+    ----------
+    seed : int
+        Seed (≥ 0) of the scene's random stream.
+    ranges : PlacementRanges, optional
+        Where the bar may be put (default: `PlacementRanges()`).
+    bar : BarGeometry, optional
+        The bar (default: `BarGeometry()`).
+    randomize_appearance : bool
+        Draw the look too (`random_appearance`); False: `Appearance()`.
+    """
     ranges = ranges or PlacementRanges()
     bar = bar or BarGeometry()
     rng = stream(seed, Stream.SCENE)

@@ -58,50 +58,52 @@ _Z = np.array([0.0, 0.0, 1.0])
 class TeacherParams:
     """How the simulated person moves and pushes (SI units; ranges are drawn per person).
 
-    approach_height, contact_height, insert_depth : [m]
+    approach_height, contact_height, insert_depth : float
         Bolt tip above the hole's opening when aligning and where the careful entry starts,
-        and below the opening at the end.
-    reach_speed, descend_speed, insert_speed, turn_speed : [m/s], [m/s], [m/s], [rad/s]
-        Comfortable mean speeds that set each segment's duration.
-    stiffness, damping : [N/m], [N·s/m]
-        The hand's translational impedance.
-    rotational_stiffness, rotational_damping : [N·m/rad], [N·m·s/rad]
-        The hand's rotational impedance.
-    effort_gain, rotational_effort_gain : [N/(m·s)], [N·m/(rad·s)]
-        Growth rate of the voluntary push per unit of seen lag.
-    push_rate, rotational_push_rate : [N/s], [N·m/s]
-        Growth rate of the push while the seen lag is at `lag_distance` (`lag_angle`),
-        from half of it up; and while the seen tool is stuck: off the intention by more
-        than `align_position` (`align_angle`) and moving slower than `stuck_speed`
-        (`stuck_turn_speed`), at the full rate when still.
-    stuck_speed, stuck_turn_speed : [m/s], [rad/s]
-        Seen tool speeds below which the person feels the tool does not follow.
-    cocontraction_force : [N]
-        Effort at which the hand's impedance has doubled: stiffness and rotational
+        and below the opening at the end [m].
+    reach_speed, descend_speed, insert_speed : float
+        Comfortable mean speeds that set each segment's duration [m/s].
+    turn_speed : float
+        Comfortable mean turn rate [rad/s].
+    stiffness, damping : float
+        The hand's translational impedance [N/m], [N·s/m].
+    rotational_stiffness, rotational_damping : float
+        The hand's rotational impedance [N·m/rad], [N·m·s/rad].
+    effort_gain, rotational_effort_gain : float
+        Growth rate of the voluntary push per unit of seen lag [N/(m·s)], [N·m/(rad·s)].
+    push_rate, rotational_push_rate : float
+        Growth rate of the push [N/s], [N·m/s] while the seen lag is at `lag_distance`
+        (`lag_angle`), from half of it up; and while the seen tool is stuck: off the
+        intention by more than `align_position` (`align_angle`) and moving slower than
+        `stuck_speed` (`stuck_turn_speed`), at the full rate when still.
+    stuck_speed, stuck_turn_speed : float
+        Seen tool speeds below which the person feels the tool does not follow [m/s], [rad/s].
+    cocontraction_force : float
+        Effort [N] at which the hand's impedance has doubled: stiffness and rotational
         stiffness × (1 + |effort| / cocontraction_force), damping × its square root (the
         rotational effort counts as its force at a 0.1 m lever).
-    relax_time : [s]
-        Time constant with which that push fades where it does not point at the intention
-        (across the seen error, or back once the tool has passed it).
-    max_force, max_torque : [N], [N·m]
-        Most comfortable push; the hand saturates there.
-    lag_distance, lag_angle : [m], [rad]
-        Largest seen lag at which the intention still advances.
-    align_position, align_angle, align_dwell : [m], [rad], [s]
-        Tolerances (off the hole axis; bolt axis to hole axis) to hold for `align_dwell`
-        before inserting.
-    realign_position : [m]
-        Seen tip farther than this off the axis while still above the opening: the person
-        goes back to the start of the slow entry and aligns again (lift and retry).
-    done_tolerance : [m]
-        Seen tip within this of the final point: inserted.
-    grip_height : [m]
-        Where the hand holds the tool: this far from the TCP up the bolt's axis (0: at the
-        TCP). The hand's force acts there, so it also turns the tool about the TCP.
-    delay : (lo, hi) [s]
-        Reaction delay range.
-    tremor_amplitude, tremor_frequency : (lo, hi) [N], (lo, hi) [Hz]
-        Tremor force amplitude and frequency ranges.
+    relax_time : float
+        Time constant [s] with which that push fades where it does not point at the
+        intention (across the seen error, or back once the tool has passed it).
+    max_force, max_torque : float
+        Most comfortable push [N], [N·m]; the hand saturates there.
+    lag_distance, lag_angle : float
+        Largest seen lag at which the intention still advances [m], [rad].
+    align_position, align_angle, align_dwell : float
+        Tolerances (off the hole axis [m]; bolt axis to hole axis [rad]) to hold for
+        `align_dwell` [s] before inserting.
+    realign_position : float
+        Seen tip farther than this off the axis [m] while still above the opening: the
+        person goes back to the start of the slow entry and aligns again (lift and retry).
+    done_tolerance : float
+        Seen tip within this of the final point [m]: inserted.
+    grip_height : float
+        Where the hand holds the tool: this far from the TCP up the bolt's axis [m] (0: at
+        the TCP). The hand's force acts there, so it also turns the tool about the TCP.
+    delay : tuple of float, (2,)
+        Reaction delay range (lo, hi) [s].
+    tremor_amplitude, tremor_frequency : tuple of float, (2,)
+        Tremor force amplitude [N] and frequency [Hz] ranges (lo, hi).
     """
 
     approach_height: float = 0.04
@@ -151,8 +153,11 @@ class TeacherParams:
 
 
 def _tilt(q_to: NDArray, q_from: NDArray) -> NDArray:
-    """Rotation vector (3,) [rad], base frame, of the shortest turn of the bolt axis (tool z)
-    of orientation q_from onto that of q_to; the turn about the bolt itself does not matter."""
+    """Rotation vector (3,) [rad], base frame, of the shortest turn of the bolt axis.
+
+    From the bolt axis (tool z) of orientation q_from onto that of q_to; the turn about the
+    bolt itself does not matter.
+    """
     a = quat_rotate(q_from, _Z)
     b = quat_rotate(q_to, _Z)
     axis = cross(a, b)
@@ -190,7 +195,7 @@ class _Segment:
 
 
 class SimulatedTeacher:
-    """A person's hand that moves the tool of `cell` from `start` into the hole `T_base_hole`.
+    """A person's hand that moves the tool of `cell` from `start` into the hole.
 
     Parameters
     ----------
@@ -205,9 +210,20 @@ class SimulatedTeacher:
     params : TeacherParams, optional
         How the person moves and pushes.
 
-    Call `update()` once per control cycle (or `cell.on_step(op.update)`). `phase` is one of
-    `PHASES`; `intention` is the pose the person aims at now; `delay` [s] and
-    `tremor_frequency` [Hz] are this person's draws.
+    Attributes
+    ----------
+    phase : str
+        One of `PHASES`.
+    intention : Pose
+        The pose the person aims at now, base frame.
+    delay : float
+        This person's reaction delay [s].
+    tremor_frequency : float
+        This person's tremor frequency [Hz].
+
+    Notes
+    -----
+    Call `update()` once per control cycle (or `cell.on_step(teacher.update)`).
     """
 
     def __init__(
@@ -281,7 +297,7 @@ class SimulatedTeacher:
         self.cell.push(np.zeros(3))
 
     def tremor(self, time: float | NDArray) -> NDArray:
-        """Tremor force (..., 3) [N] at `time` (...,) [s]."""
+        """Tremor force (..., 3) [N], base frame, at `time` (...,) [s]."""
         phase = 2.0 * np.pi * self.tremor_frequency * np.asarray(time, dtype=float)[..., None]
         return self._tremor_amplitude * np.sin(phase + self._tremor_phase)
 
@@ -390,8 +406,10 @@ class SimulatedTeacher:
         self._last_seen = seen
 
     def _axis_errors(self, tool: Pose) -> tuple[float, float, float]:
-        """The tip's distance off the hole axis [m], its height above the opening [m], and
-        the bolt's tilt from the axis [rad]."""
+        """The tip's distance off the hole axis, its height above the opening, its tilt.
+
+        Distance and height [m], the bolt's tilt from the axis [rad].
+        """
         offset = tool.position - self.T_base_hole.position
         height = float(offset @ self._axis)
         lateral = float(np.linalg.norm(offset - height * self._axis))

@@ -70,7 +70,21 @@ COLOR_FILE, DEPTH_FILE, SEGMENTATION_FILE, CAMERA_FILE = (
 
 @dataclass(frozen=True, eq=False)
 class ViewExport:
-    """What `export_view` wrote: the files, the frame and its ground truth."""
+    """What `export_view` wrote: the files, the frame and its ground truth.
+
+    Parameters
+    ----------
+    seed : int
+        The scene's seed.
+    scene : Scene
+        The scene rendered (its ground truth).
+    frame : RGBDFrame
+        The frame captured.
+    labels : SemanticLabels
+        What each geom id of the segmentation is.
+    color_path, depth_path, segmentation_path, camera_path : pathlib.Path
+        The four files written.
+    """
 
     seed: int
     scene: Scene
@@ -90,14 +104,16 @@ class ViewExport:
 def export_view(
     seed: int, out_dir: str | Path, noise: DepthNoise | None = D435_NOISE
 ) -> ViewExport:
-    """Render scene `seed` once and write color.png, depth.png, segmentation.png and
-    camera.json (see the module docstring) into `out_dir` (created if missing).
+    """Render scene `seed` once and write its four files into `out_dir`.
+
+    color.png, depth.png, segmentation.png and camera.json (see the module docstring);
+    `out_dir` is created if missing.
 
     Parameters
     ----------
     seed : int
         Seed of the scene (bar placement, target hole, appearance) and of the depth noise.
-    out_dir : str or Path
+    out_dir : str or pathlib.Path
         Output folder.
     noise : DepthNoise or None
         Depth errors (default: a D435 at close range); None for perfect depth.
@@ -130,17 +146,27 @@ def export_view(
 
 
 def depth_to_millimetres(depth: np.ndarray) -> np.ndarray:
-    """Depth (H, W) [m] as (H, W) uint16 whole millimetres (0 stays 0; beyond 65.535 m
-    clips)."""
+    """Depth (H, W) [m] as (H, W) uint16 whole millimetres.
+
+    0 stays 0; depth beyond 65.535 m clips.
+    """
     return np.clip(np.rint(np.asarray(depth) / DEPTH_UNIT), 0, np.iinfo(np.uint16).max).astype(
         np.uint16
     )
 
 
 def camera_fields(frame: RGBDFrame, noise: DepthNoise | None) -> dict[str, Any]:
-    """What a camera JSON says of the frame: ``image`` size, pinhole ``intrinsics``,
-    ``T_base_camera`` (the optical frame) and the ``depth`` encoding (with the noise model,
-    or None). Shared by ``hrca sim view`` and the synthetic datasets."""
+    """What a camera JSON says of the frame.
+
+    ``image`` size, pinhole ``intrinsics``, ``T_base_camera`` (the optical frame) and the
+    ``depth`` encoding (with the noise model `noise`, or None). Shared by ``hrca sim view``
+    and the synthetic datasets.
+
+    Raises
+    ------
+    InvalidInputError
+        If the frame has no camera pose.
+    """
     k = frame.intrinsics
     if frame.T_base_camera is None:
         raise InvalidInputError("the frame has no camera pose (T_base_camera)")

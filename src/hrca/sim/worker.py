@@ -21,7 +21,25 @@ from hrca.sim.pedal import SimStepSignal
 
 @dataclass(frozen=True)
 class WorkerParams:
-    """Timing [s], forces [N] and torque [N·m] of the simulated worker."""
+    """Timing, forces and torque of the simulated worker.
+
+    Parameters
+    ----------
+    place_time : float
+        From WAIT_FOR_BAR to the pedal press: placing the bar [s].
+    bar_force : float
+        The push along the bolt that seats the second bar [N].
+    ramp : float
+        Ramp-in of the push and of the nut's torque [s].
+    press_time : float
+        How long the bar is pushed before the nut is tightened [s].
+    nut_torque : float
+        The nut's tightening torque about the bolt's axis [N·m].
+    tighten_time : float
+        How long the nut is tightened [s].
+    pause : float
+        From the end of the tightening to the pedal press [s].
+    """
 
     place_time: float = 1.0
     bar_force: float = 20.0
@@ -33,7 +51,17 @@ class WorkerParams:
 
 
 class SimulatedWorker:
-    """Acts in `cell` through its pedal when the task enters a step (`on_step(name)`)."""
+    """Acts in `cell` through its pedal when the task enters a step (`on_step(name)`).
+
+    Parameters
+    ----------
+    cell : SimCell
+        The cell; the worker pushes on the held tool with `cell.push`.
+    pedal : SimStepSignal
+        The pedal the worker presses.
+    params : WorkerParams, optional
+        Timing, forces and torque (default: `WorkerParams()`).
+    """
 
     def __init__(self, cell: SimCell, pedal: SimStepSignal, params: WorkerParams | None = None):
         self.cell, self.pedal = cell, pedal
@@ -42,8 +70,13 @@ class SimulatedWorker:
         cell.on_step(self._act)
 
     def on_step(self, step: str) -> None:
-        """The task began `step`: press the pedal once the bar is placed; assemble while it
-        holds."""
+        """The task began `step`: press the pedal once the bar is placed; assemble in HOLD.
+
+        Parameters
+        ----------
+        step : str
+            The step's name (a `hrca.assembly.task.Step` value).
+        """
         p, now = self.params, self.cell.time
         if step == "wait_for_bar":
             self.pedal.press_at(now + p.place_time)
