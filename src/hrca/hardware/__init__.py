@@ -1,1 +1,1 @@
-"""The device interfaces that the simulated cell and the real drivers both implement."""
+"""The real cell's device drivers, behind the device interfaces of `hrca.devices`."""

@@ -49,9 +49,10 @@ class MelfaPrintSource:
 
     Parameters
     ----------
-    host, port : str, int
-        The controller's address and the port its program prints to (the controller listens;
-        the PC connects).
+    host : str
+        The controller's address.
+    port : int
+        The port its program prints to (the controller listens; the PC connects).
     force_scale, torque_scale : float
         Factors from the printed numbers to N and N·m.
     connect_timeout : float
@@ -74,7 +75,13 @@ class MelfaPrintSource:
         self._buffer = b""
 
     def open(self) -> None:
-        """Connect to the controller's port."""
+        """Connect to the controller's port.
+
+        Raises
+        ------
+        DeviceError
+            If the controller cannot be reached.
+        """
         try:
             self._socket = socket.create_connection(self.address, timeout=self.connect_timeout)
         except OSError as error:
@@ -82,7 +89,15 @@ class MelfaPrintSource:
         self._buffer = b""
 
     def receive(self, timeout: float) -> WrenchSample | None:
-        """The next complete line as a sample, or None after `timeout` [s]."""
+        """The next complete line as a sample, or None after `timeout` [s].
+
+        Raises
+        ------
+        DeviceError
+            If a line does not parse, or is longer than the longest line there can be.
+        OSError
+            If the connection is closed or gone.
+        """
         if self._socket is None:
             raise OSError("the P_FsCurD connection is closed")
         while (match := _LINE_END.search(self._buffer)) is None:

@@ -18,12 +18,12 @@ from hrca.hardware.wrench_stream_config import StreamedSensorConfig
 @register
 @dataclass(frozen=True)
 class ControllerFTConfig(StreamedSensorConfig):
-    """The controller's F/T sensor (the fields of `StreamedSensorConfig`, and:)
+    """The controller's F/T sensor: the fields of `StreamedSensorConfig`, and these.
 
     Parameters
     ----------
     force_scale, torque_scale : float
-        From the printed numbers to N and N·m.
+        Factors from the printed numbers to N and N·m.
     """
 
     KIND = "controller"

@@ -86,8 +86,19 @@ _JOINT_TYPES = {DataType.JOINT, DataType.JOINT_FILTERED, DataType.FB_JOINT}
 
 @dataclass(frozen=True)
 class MxtPose:
-    """A pose as the controller speaks it: x, y, z [mm], a, b, c [rad] (R = Rz(c)·Ry(b)·Rx(a)
-    in the robot base frame), additional axes l1, l2, and the posture flags sflg1, sflg2."""
+    """A pose as the controller speaks it (robot base frame).
+
+    Parameters
+    ----------
+    x, y, z : float
+        Position [mm].
+    a, b, c : float
+        Orientation [rad]: R = Rz(c)·Ry(b)·Rx(a).
+    l1, l2 : float
+        The additional axes.
+    sflg1, sflg2 : int
+        The posture flags.
+    """
 
     x: float = 0.0
     y: float = 0.0
@@ -107,7 +118,15 @@ Data = MxtPose | tuple[float, ...] | tuple[int, ...] | None
 
 @dataclass(frozen=True)
 class MxtBlock:
-    """One of the three extra reply blocks: its type and data."""
+    """One of the three extra reply blocks.
+
+    Parameters
+    ----------
+    recv_type : DataType
+        What its data holds.
+    data : MxtPose, tuple or None
+        The data (see `Data`).
+    """
 
     recv_type: DataType = DataType.NULL
     data: Data = None
@@ -115,7 +134,29 @@ class MxtBlock:
 
 @dataclass(frozen=True)
 class MxtPacket:
-    """One Mxt packet (command or reply); field names follow the layout above."""
+    """One Mxt packet (command or reply); field names follow the layout above.
+
+    Parameters
+    ----------
+    command : Command
+        What a command asks of the controller.
+    send_type : DataType
+        What `data` holds in a command.
+    recv_type : DataType
+        What the controller shall put into `data` in its reply.
+    data : MxtPose, tuple or None
+        The 40-byte data field (see `Data`).
+    send_io_type, recv_io_type : int
+        I/O types (`IoType` codes) of the signals written and asked for.
+    bit_top, bit_mask, io_data : int
+        First signal number, mask of the bits written, and the 16 signals' bits.
+    t_count : int
+        The u16 counter of the I/O block.
+    c_count : int
+        The u32 counter.
+    blocks : tuple of MxtBlock, (3,)
+        The three extra reply blocks.
+    """
 
     command: Command = Command.NULL
     send_type: DataType = DataType.NULL
@@ -168,8 +209,10 @@ def _unpack_data(kind: DataType, raw: bytes, where: str) -> Data:
 
 
 def encode(packet: MxtPacket, reply: bool = False) -> bytes:
-    """The 196 bytes of `packet`: a command's `data` is of its `send_type`, a reply's (the
-    controller's) of its `recv_type`.
+    """The 196 bytes of `packet`.
+
+    A command's `data` is of its `send_type`, a reply's (`reply`: the controller's) of its
+    `recv_type`.
 
     Raises
     ------
@@ -210,8 +253,10 @@ def _code(kind: type[enum.IntEnum], value: int, name: str) -> enum.IntEnum:
 
 
 def decode(raw: bytes, reply: bool = False) -> MxtPacket:
-    """Parse one packet: a command (`data` read as its `send_type`) or, with `reply`, the
-    controller's answer (`data` read as its `recv_type`).
+    """Parse one packet of 196 bytes.
+
+    A command (`data` read as its `send_type`) or, with `reply`, the controller's answer
+    (`data` read as its `recv_type`).
 
     Raises
     ------

@@ -45,7 +45,19 @@ class RDTCommand(enum.IntEnum):
 
 @dataclass(frozen=True)
 class RDTRecord:
-    """One RDT record: sequence numbers, status word, and raw counts (6,)."""
+    """One RDT record.
+
+    Parameters
+    ----------
+    rdt_sequence : int
+        The record's sequence number (u32).
+    ft_sequence : int
+        The sensor's internal sample number (u32).
+    status : int
+        The status word (non-zero: the sensor reports a problem).
+    counts : tuple of int, (6,)
+        Raw counts Fx, Fy, Fz, Tx, Ty, Tz.
+    """
 
     rdt_sequence: int
     ft_sequence: int
@@ -54,7 +66,7 @@ class RDTRecord:
 
 
 def encode_request(command: RDTCommand, sample_count: int = 0) -> bytes:
-    """The 8 bytes of a request."""
+    """The 8 bytes of a request (`sample_count` 0: endless)."""
     return _REQUEST.pack(RDT_HEADER, command, sample_count)
 
 
@@ -97,7 +109,13 @@ class RDTSource:
         self._socket: socket.socket | None = None
 
     def open(self) -> None:
-        """Open the socket and ask for an endless stream."""
+        """Open the socket and ask for an endless stream.
+
+        Raises
+        ------
+        DeviceError
+            If the sensor cannot be reached.
+        """
         try:
             sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
             sock.connect(self.address)
@@ -107,7 +125,13 @@ class RDTSource:
         self._socket = sock
 
     def request(self, command: RDTCommand) -> None:
-        """Send one request (e.g. BIAS)."""
+        """Send one request (e.g. BIAS).
+
+        Raises
+        ------
+        DeviceError
+            If the source is not open.
+        """
         if self._socket is None:
             raise DeviceError(f"{self.description} is not connected")
         self._socket.send(encode_request(command, 0))
@@ -148,8 +172,9 @@ class RDTSource:
 
 
 class NetFTSensor(StreamedForceTorqueSensor):
-    """An ATI Net F/T as a `ForceTorqueSensor`; `tare` is a software bias like the twin's,
-    `bias_sensor` the sensor's own (RDT 0x42).
+    """An ATI Net F/T as a `ForceTorqueSensor`.
+
+    `tare` is a software bias like the twin's, `bias_sensor` the sensor's own (RDT 0x42).
 
     Parameters
     ----------

@@ -17,7 +17,7 @@ from hrca.hardware.wrench_stream_config import StreamedSensorConfig
 @register
 @dataclass(frozen=True)
 class NetFTConfig(StreamedSensorConfig):
-    """An ATI Net F/T (the fields of `StreamedSensorConfig`, and:)
+    """An ATI Net F/T: the fields of `StreamedSensorConfig`, and these.
 
     Parameters
     ----------

@@ -87,6 +87,11 @@ class EvdevPedal(StepSignal):
         A key-down closer than this to the key's previous change is a bounce [s].
     clock : Clock, optional
         Stamps the presses.
+
+    Attributes
+    ----------
+    bounces : int
+        Key-downs merged as bounces so far.
     """
 
     def __init__(
@@ -118,8 +123,16 @@ class EvdevPedal(StepSignal):
         grab: bool = True,
         clock: Clock | None = None,
     ) -> EvdevPedal:
-        """A pedal on the input device at path `device` (e.g. /dev/input/by-id/…-event-kbd);
-        `grab` keeps its key presses from reaching other programs.
+        """A pedal on an input device.
+
+        Parameters
+        ----------
+        device : str
+            Path of the input device (e.g. /dev/input/by-id/…-event-kbd).
+        key, debounce, clock
+            As for `EvdevPedal`.
+        grab : bool
+            Keep its key presses from reaching other programs.
 
         Raises
         ------

@@ -37,9 +37,19 @@ WIDTH, HEIGHT = 640, 480
 
 @dataclass(frozen=True)
 class CaptureStatistics:
-    """Frame sets since `connect`: delivered as frames, and skipped because colour or depth
-    was missing (incomplete), their times were more than half a frame apart (unmatched), or
-    the colour frame was not newer than the last one delivered (repeated)."""
+    """Frame sets since `connect`: delivered as frames, and skipped.
+
+    Parameters
+    ----------
+    delivered : int
+        Frame sets delivered as frames.
+    incomplete : int
+        Skipped: colour or depth was missing.
+    unmatched : int
+        Skipped: their times were more than half a frame apart.
+    repeated : int
+        Skipped: the colour frame was not newer than the last one delivered.
+    """
 
     delivered: int = 0
     incomplete: int = 0
@@ -65,7 +75,7 @@ class RealSenseCamera(RGBDCamera):
     ----------
     serial : str, optional
         Serial number of the camera to open (any camera if None and no recording).
-    recording : path, optional
+    recording : str or pathlib.Path, optional
         A recorded file to play back instead of a camera.
     fps : int
         Frame rate of a live camera [Hz].
@@ -170,8 +180,12 @@ class RealSenseCamera(RGBDCamera):
         return CaptureStatistics(**self._counts)
 
     def capture(self) -> RGBDFrame:
-        """The next frame: colour (480, 640, 3) uint8 RGB, depth (480, 640) float32 [m]
-        aligned to colour.
+        """The next frame: colour and depth aligned to it.
+
+        Returns
+        -------
+        RGBDFrame
+            Colour (480, 640, 3) uint8 RGB, depth (480, 640) float32 [m] aligned to colour.
 
         Raises
         ------

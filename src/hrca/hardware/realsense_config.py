@@ -24,7 +24,7 @@ class RealSenseConfig(DeviceConfig):
     ----------
     serial : str, optional
         The camera's serial number (or a `recording`, not both).
-    recording : Path, optional
+    recording : pathlib.Path, optional
         A recording to play back (relative paths are relative to the cell file).
     fps : int
         Frame rate [Hz].

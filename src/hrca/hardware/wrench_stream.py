@@ -32,9 +32,19 @@ _POLL = 0.05
 
 @dataclass(frozen=True)
 class WrenchSample:
-    """One sample as a source delivers it: wrench (6,) [N ×3, N·m ×3] in the sensor frame,
-    the source's status word, its sequence number (u32, None if it has none), and whether the
-    source flags it saturated."""
+    """One sample as a source delivers it.
+
+    Parameters
+    ----------
+    wrench : numpy.ndarray, (6,)
+        Force and torque, sensor frame [N ×3, N·m ×3].
+    status : int
+        The source's status word.
+    sequence : int or None
+        Its sequence number (u32; None if the source has none).
+    saturated : bool
+        Whether the source flags it saturated.
+    """
 
     wrench: NDArray
     status: int = 0
@@ -49,11 +59,24 @@ class WrenchSource(Protocol):
     description: str
 
     def open(self) -> None:
-        """Connect and start the stream; raises DeviceError if it cannot."""
+        """Connect and start the stream.
+
+        Raises
+        ------
+        DeviceError
+            If it cannot.
+        """
 
     def receive(self, timeout: float) -> WrenchSample | None:
-        """The next sample, or None after `timeout` [s] without one. Raises DeviceError for
-        data that does not parse (the stream goes on) and OSError when the link is gone."""
+        """The next sample, or None after `timeout` [s] without one.
+
+        Raises
+        ------
+        DeviceError
+            For data that does not parse (the stream goes on).
+        OSError
+            When the link is gone.
+        """
 
     def close(self) -> None:
         """Stop the stream and disconnect (idempotent)."""
@@ -61,9 +84,23 @@ class WrenchSource(Protocol):
 
 @dataclass(frozen=True)
 class StreamStatistics:
-    """Stream figures since `connect`: samples kept; dropped (gaps in the sequence);
-    duplicated and reordered (ignored); malformed (rejected); saturated samples; the last
-    status word."""
+    """Stream figures since `connect`.
+
+    Parameters
+    ----------
+    samples : int
+        Samples kept.
+    dropped : int
+        Samples missing (gaps in the sequence).
+    duplicated, reordered : int
+        Samples ignored as repeated or out of order.
+    malformed : int
+        Samples rejected (did not parse).
+    saturated : int
+        Saturated samples.
+    status : int
+        The last status word.
+    """
 
     samples: int
     dropped: int
@@ -80,6 +117,7 @@ class StreamedForceTorqueSensor(ForceTorqueSensor):
     Parameters
     ----------
     source : WrenchSource
+        The wire side: where the samples come from.
     rate : float
         The rate the sensor streams at [Hz] (as configured on the sensor).
     T_tool_sensor : Pose
@@ -239,8 +277,12 @@ class StreamedForceTorqueSensor(ForceTorqueSensor):
         return Wrench(time, value[:3], value[3:], saturated)
 
     def tare(self, n_samples: int = 50) -> Wrench:
-        """Average the next `n_samples` samples and subtract that bias from later readings;
-        returns the bias.
+        """Average the next `n_samples` samples and subtract that bias from later readings.
+
+        Returns
+        -------
+        Wrench
+            The bias, sensor frame.
 
         Raises
         ------

@@ -40,7 +40,15 @@ class StreamedSensorConfig(DeviceConfig):
 
     @staticmethod
     def stream_fields(table: ConfigTable, port: Any = ...) -> dict[str, Any]:
-        """The shared fields read from `table` (`port`: the default port, if any)."""
+        """The shared fields read from `table`, by field name.
+
+        Parameters
+        ----------
+        table : ConfigTable
+            The ``[force_torque]`` table.
+        port : int, optional
+            The default port (none: the table must give it).
+        """
         return {
             "host": table.text("host"),
             "port": table.integer("port", port),
