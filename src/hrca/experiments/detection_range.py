@@ -29,8 +29,10 @@ ANGLES_DEG = tuple(range(-60, 61, 10))
 
 
 def _turned_frames(seed: int, angle_deg: float):
-    """One rendered frame of scene `seed` with the bar turned `angle_deg` about its long axis,
-    and the true hole poses."""
+    """One rendered frame of scene `seed` with the bar turned about its long axis.
+
+    Turned by `angle_deg` [deg]; returns the frame and the true T_base_hole of every hole.
+    """
     scene = sample_scene(seed)
     turn = Pose([0.0, 0.0, 0.0], quat_exp([0.5 * np.radians(angle_deg), 0.0, 0.0]))
     scene = replace(scene, T_base_bar=scene.T_base_bar @ turn)
@@ -46,8 +48,25 @@ def detection_range_experiment(
     scenes: int = 5,
     progress: Callable[[float], None] | None = None,
 ) -> dict[str, Any]:
-    """Score both detectors over `scenes` placements at each angle; writes DIR/results.json,
-    DIR/report.md and DIR/detection_range.png and returns the results."""
+    """Score both detectors over `scenes` placements at each angle.
+
+    Parameters
+    ----------
+    out_dir : pathlib.Path
+        The folder DIR (made if missing).
+    angles_deg : tuple of float
+        Angles of the bar about its long axis [deg].
+    scenes : int
+        Placements per angle.
+    progress : callable, optional
+        Called with each angle [deg] when it is done.
+
+    Returns
+    -------
+    dict
+        The results, also written to DIR/results.json, with DIR/report.md and
+        DIR/detection_range.png.
+    """
     out_dir.mkdir(parents=True, exist_ok=True)
     detectors = {kind: make_detector(kind) for kind in DETECTORS}
     found = {kind: np.zeros((3, len(angles_deg))) for kind in DETECTORS}

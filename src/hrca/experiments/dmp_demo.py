@@ -20,8 +20,17 @@ from hrca.randomness import Stream, stream
 
 @dataclass(frozen=True)
 class GoalResult:
-    """One generalisation: the goal's offset from the demonstrated one, and the errors at τ
-    and at 1.25 τ (position [mm], orientation [deg])."""
+    """One generalisation: the goal's offset from the demonstrated one, and the errors.
+
+    Parameters
+    ----------
+    offset_mm, turn_deg : float
+        The goal's distance [mm] and turn [deg] from the demonstrated one.
+    error_at_end_mm, error_at_end_deg : float
+        Distance [mm] and angle [deg] from the goal at τ.
+    error_held_mm, error_held_deg : float
+        Distance [mm] and angle [deg] from the goal at 1.25 τ.
+    """
 
     offset_mm: float
     turn_deg: float
@@ -33,7 +42,17 @@ class GoalResult:
 
 @dataclass(frozen=True)
 class DemoReport:
-    """What the demo did: reproduction RMSE [mm, deg], per-goal results, files written."""
+    """What the demo did: reproduction error, per-goal results, files written.
+
+    Parameters
+    ----------
+    reproduction_mm, reproduction_deg : float
+        RMS error of the reproduction against the demonstration [mm], [deg].
+    goals : list of GoalResult
+        One per new goal.
+    skill_path, plot_path : pathlib.Path
+        The skill JSON and the PNG plot written.
+    """
 
     reproduction_mm: float
     reproduction_deg: float
@@ -45,7 +64,7 @@ class DemoReport:
 def random_goals(
     demo: SyntheticDemonstration, rng: np.random.Generator, n_goals: int
 ) -> list[Pose]:
-    """Goals moved by 2–8 cm and turned by 5–30° from the demonstrated one."""
+    """`n_goals` goals moved by 2–8 cm and turned by 5–30° from the demonstrated one."""
     goals = []
     for _ in range(n_goals):
         direction = rng.normal(size=3)
@@ -59,8 +78,11 @@ def random_goals(
 
 
 def run_dmp_demo(seed: int, out_dir: Path, n_goals: int = 5) -> DemoReport:
-    """Fit, generalise to `n_goals` random goals, write the skill JSON and a PNG plot; the
-    demonstration and the goals come from their own streams of `seed`."""
+    """Fit, generalise to `n_goals` random goals, write the skill JSON and a PNG plot.
+
+    The demonstration and the goals come from their own streams of `seed`; the files go into
+    `out_dir` (made if missing).
+    """
     demo = synthetic_demonstration(stream(seed, Stream.DEMONSTRATION))
     dmp = PoseDMP.fit(demo.times, demo.positions, demo.quaternions, n_basis=50)
     reproduction = dmp.rollout()

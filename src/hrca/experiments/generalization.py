@@ -62,9 +62,29 @@ def generalization_experiment(
     progress: Callable[[int, dict[str, Any]], None] | None = None,
     workers: int = 1,
 ) -> dict[str, Any]:
-    """`trials` assemblies at random placements and holes (scene seeds FIRST_TRIAL_SEED
-    onwards), in `workers` processes; writes DIR/results.json and DIR/report.md and returns
-    the results (the same for any number of workers)."""
+    """`trials` assemblies at random placements and holes (scene seeds FIRST_TRIAL_SEED on).
+
+    Parameters
+    ----------
+    skill : Skill
+        The skill learned from the demonstration.
+    trials : int
+        Number of trials.
+    out_dir : pathlib.Path
+        The folder DIR (made if missing).
+    detector : str
+        Which detector finds the holes (one of `hrca.vision.pipeline.DETECTORS`).
+    progress : callable, optional
+        Called with each trial's number and row when it is done.
+    workers : int
+        Processes to run the trials in.
+
+    Returns
+    -------
+    dict
+        The results (the same for any number of workers), also written to DIR/results.json,
+        with DIR/report.md.
+    """
     out_dir.mkdir(parents=True, exist_ok=True)
     seeds = range(FIRST_TRIAL_SEED, FIRST_TRIAL_SEED + trials)
     rows: list[dict[str, Any]] = []

@@ -46,9 +46,20 @@ JERK_CUTOFFS_HZ = (None, 3.0, 6.0, 12.0)
 
 
 def jerk(times: NDArray, positions: NDArray, cutoff_hz: float | None = JERK_CUTOFF_HZ) -> NDArray:
-    """Jerk (N, 3) [m/s³] of a tool trajectory sampled at even times (N,) [s], positions
-    (N, 3) [m]: zero-phase 4th-order Butterworth low-pass at `cutoff_hz` (None: none), then
-    finite differences taken three times (central inside, one-sided at the ends)."""
+    """Jerk (N, 3) [m/s³] of a tool trajectory sampled at even times.
+
+    A zero-phase 4th-order Butterworth low-pass at `cutoff_hz`, then finite differences
+    taken three times (central inside, one-sided at the ends).
+
+    Parameters
+    ----------
+    times : numpy.ndarray, (N,)
+        Sample times, evenly spaced [s].
+    positions : numpy.ndarray, (N, 3)
+        Tool positions [m].
+    cutoff_hz : float or None
+        Cut-off of the low-pass [Hz] (None: no filter).
+    """
     period = float(np.median(np.diff(times)))
     derivative = positions
     if cutoff_hz is not None and 2.0 * cutoff_hz * period < 1.0 and len(times) > 30:
@@ -68,13 +79,32 @@ def demonstrate(
     person: TeacherParams = PERSON,
     drive_train: DriveTrain = DRIVE_TRAIN,
 ) -> DemonstrationRun:
-    """One demonstration of the insertion into the scene's target hole by the simulated
-    person, with the KTC (`teach_in_twin`, through a teaching session) or in the native teach
-    mode (against `drive_train`); recorded to `out` (HDF5) if given.
+    """One demonstration of the insertion into the scene's target hole by the simulated person.
 
     The person (drawn from the person seed's own stream) and the F/T sensor's noise (the
     person seed's sensor stream) are the same whichever controller runs: two calls that
     differ only in `controller` differ only in the controller.
+
+    Parameters
+    ----------
+    controller : str
+        "ktc" (`teach_in_twin`, through a `hrca.cell.teaching.TeachingSession`) or "native"
+        (`native_demonstration`: the native teach mode).
+    scene_seed, person_seed : int
+        Seeds of the scene and of the person (and the sensor's noise).
+    out : pathlib.Path, optional
+        Where to record the demonstration (HDF5).
+    max_duration : float
+        Longest demonstration [s].
+    person : TeacherParams
+        How the simulated person moves and pushes.
+    drive_train : DriveTrain
+        The native teach mode's drive train (unused with the KTC).
+
+    Raises
+    ------
+    InvalidInputError
+        If `controller` is not one of `CONTROLLERS`.
     """
     if controller == "ktc":
         return teach_in_twin(scene_seed, person_seed, out, max_duration, person)
@@ -91,9 +121,11 @@ def native_demonstration(
     person: TeacherParams = PERSON,
     drive_train: DriveTrain = DRIVE_TRAIN,
 ) -> DemonstrationRun:
-    """One demonstration in the robot's native teach mode: servos off, the simulated person
-    back-drives the arm against `drive_train` (no F/T sensor in the loop; its readings are
-    recorded)."""
+    """One demonstration in the robot's native teach mode.
+
+    Servos off, the simulated person back-drives the arm against `drive_train` (no F/T
+    sensor in the loop; its readings are recorded). The arguments are `demonstrate`'s.
+    """
     cell = SimCell.from_seed(scene_seed)
     hole = cell.scene.hole_poses()[cell.scene.target_hole]
     devices = twin_devices(cell, person_seed, camera=False)
@@ -141,7 +173,15 @@ def native_demonstration(
 
 @dataclass(frozen=True)
 class Statistic:
-    """Mean, standard deviation and the values of one measure over the demonstrations."""
+    """Mean, standard deviation and the values of one measure over the demonstrations.
+
+    Parameters
+    ----------
+    mean, std : float
+        Mean and sample standard deviation (ddof 1; 0 for one value).
+    values : list of float
+        The values.
+    """
 
     mean: float
     std: float
@@ -149,6 +189,7 @@ class Statistic:
 
     @classmethod
     def of(cls, values: list[float]) -> Statistic:
+        """The statistic of `values`."""
         array = np.asarray(values, dtype=float)
         return cls(float(array.mean()), float(array.std(ddof=1) if array.size > 1 else 0.0), values)
 
@@ -159,9 +200,12 @@ def jerk_key(cutoff_hz: float | None) -> str:
 
 
 def measures(run: DemonstrationRun) -> dict[str, float]:
-    """Demonstration time [s], jerk norm (RMS of |jerk| [m/s³], after the 6 Hz low-pass),
+    """The measures of one run, by name.
+
+    Demonstration time [s], jerk norm (RMS of |jerk| [m/s³], after the 6 Hz low-pass),
     maximum jerk [m/s³], peak hand force [N], and the jerk norm at each of
-    `JERK_CUTOFFS_HZ`, of one run."""
+    `JERK_CUTOFFS_HZ`.
+    """
     magnitude = np.linalg.norm(jerk(run.times, run.positions), axis=1)
     figures = {
         "time_s": run.duration,
@@ -177,9 +221,15 @@ def measures(run: DemonstrationRun) -> dict[str, float]:
 
 @dataclass(frozen=True)
 class ModelChoice:
-    """The choices of the model the comparison depends on: the drive train's friction
-    (Coulomb and viscous, × `friction_scale`) and the person's force and torque caps [N],
-    [N·m]."""
+    """The choices of the model the comparison depends on.
+
+    Parameters
+    ----------
+    friction_scale : float
+        Factor on the drive train's Coulomb and viscous friction.
+    max_force, max_torque : float
+        The person's force and torque caps [N], [N·m].
+    """
 
     friction_scale: float = 1.0
     max_force: float = PERSON.max_force
@@ -215,13 +265,19 @@ def compare(
     progress: Callable[[str, int], None] | None = None,
     max_duration: float = 60.0,
 ) -> dict[str, dict]:
-    """`n_demos` people (person seeds 100, 101, ...) each teach the scene's target hole once
-    with each controller; for every person both demonstrations share the person and the
-    sensor's draws. Returns per controller each measure's statistics over the demonstrations
-    that ended inserted (None if none did; values in the order of those people), the count
-    and the per-person flags of the insertions, and the safety stops;
-    demonstrations (each up to `max_duration` [s]) are written to DIR/<controller>_<i>.h5 if
-    `out_dir` is given."""
+    """`n_demos` people (person seeds 100, 101, ...) each teach once with each controller.
+
+    Into the scene's target hole; for every person both demonstrations share the person and
+    the sensor's draws. Demonstrations (each up to `max_duration` [s]) are written to
+    DIR/<controller>_<i>.h5 if `out_dir` is given.
+
+    Returns
+    -------
+    dict
+        Per controller: each measure's statistics over the demonstrations that ended
+        inserted (None if none did; values in the order of those people), the count and the
+        per-person flags of the insertions, and the safety stops.
+    """
     results: dict[str, dict] = {}
     for controller in CONTROLLERS:
         rows, inserted, stops = [], [], []
@@ -256,11 +312,13 @@ def teaching_experiment(
     progress: Callable[[str, int], None] | None = None,
     sensitivity: bool = False,
 ) -> dict[str, Any]:
-    """Tables I and II: `n_demos` people teach with each controller from the same start pose
-    into the same hole (`compare`), with the model's choices as they are and, with
-    `sensitivity`, for each of `SENSITIVITY`. Writes each demonstration of the main
+    """Tables I and II: `n_demos` people teach with each controller (`compare`).
+
+    From the same start pose into the same hole, with the model's choices as they are and,
+    with `sensitivity`, for each of `SENSITIVITY`. Writes each demonstration of the main
     comparison (DIR/<controller>_<i>.h5), DIR/results.json, DIR/report.md and
-    DIR/ktc_forces.png; returns the results."""
+    DIR/ktc_forces.png into `out_dir` (DIR, made if missing); returns the results.
+    """
     out_dir.mkdir(parents=True, exist_ok=True)
     nominal = compare(n_demos, scene_seed, ModelChoice(), out_dir, progress)
     results: dict[str, Any] = {

@@ -25,8 +25,21 @@ MAX_DURATION = 600.0
 
 @dataclass(frozen=True)
 class DetectedFrame:
-    """One frame: what was found, the truth (T_base_hole of each hole), the centre error of
-    each found hole by index [m], and how long detection took [s]."""
+    """One frame, what was found in it and how well.
+
+    Parameters
+    ----------
+    frame : RGBDFrame
+        The frame.
+    detections : HoleDetections
+        What was found.
+    truth : list of Pose
+        The true T_base_hole of each hole.
+    errors : dict of int to float
+        The centre error of each found hole, by index [m].
+    latency : float
+        How long detection took [s].
+    """
 
     frame: RGBDFrame
     detections: HoleDetections
@@ -52,9 +65,25 @@ def detect_frame(cell: SimCell, camera: SimRGBDCamera, detector: Detector) -> De
 
 @dataclass(frozen=True)
 class TrackingResult:
-    """The hand-over: frames processed, wall time [s], frame rate [Hz], per-frame times [s of
-    the carry], median and worst centre errors [m] of the holes found, and the share of
-    frames in which all holes were found."""
+    """The hand-over, tracked.
+
+    Parameters
+    ----------
+    frames : int
+        Frames processed.
+    wall : float
+        Wall time [s].
+    rate : float
+        Frame rate [Hz].
+    times : numpy.ndarray, (frames,)
+        Time of each frame since the carry began [s].
+    median_error, worst_error : float
+        Median and worst centre errors of the holes found [m] (NaN if none was).
+    all_found : float
+        Share of frames in which all holes were found.
+    last : DetectedFrame
+        The last frame.
+    """
 
     frames: int
     wall: float
@@ -69,8 +98,10 @@ class TrackingResult:
 def track_handover(
     cell: SimCell, camera: SimRGBDCamera, detector: Detector, duration: float = 3.0
 ) -> TrackingResult:
-    """The worker carries the bar 6 cm sideways and back, turning it by up to 10°, over
-    `duration` [s] of wall time; every frame the detector can take is scored (one at least).
+    """The worker carries the bar 6 cm sideways and back, turning it by up to 10°.
+
+    Over `duration` [s] of wall time; every frame the detector can take is scored (one at
+    least).
 
     Raises
     ------

@@ -80,8 +80,9 @@ WRITING_DOFS = (True, True, True, False, False, False)
 
 
 def word_path(word: str, height: float = 0.03, spacing: float = 0.15) -> NDArray:
-    """The word as one joined polyline (N, 2) [m] in the board's plane, starting at (0, 0):
-    letters `height` high, `spacing` letter heights apart.
+    """The word as one joined polyline (N, 2) [m] in the board's plane, from (0, 0).
+
+    Letters `height` [m] high, `spacing` letter heights apart.
 
     Raises
     ------
@@ -105,8 +106,10 @@ def word_path(word: str, height: float = 0.03, spacing: float = 0.15) -> NDArray
 
 
 def _resample(path: NDArray, speed: float, period: float) -> NDArray:
-    """Points (M, 2) every `period` [s] along `path`, at a mean `speed` [m/s] with a smooth
-    start and stop (`smoothstep` in the arc length)."""
+    """Points (M, 2) every `period` [s] along `path`, at a mean `speed` [m/s].
+
+    With a smooth start and stop (`smoothstep` in the arc length).
+    """
     arc = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))]
     n = max(2, int(np.ceil(arc[-1] / speed / period)))
     s = arc[-1] * smoothstep(np.linspace(0.0, 1.0, n))
@@ -115,9 +118,23 @@ def _resample(path: NDArray, speed: float, period: float) -> NDArray:
 
 @dataclass(frozen=True)
 class WritingRun:
-    """What was written: times (N,) [s], tip positions (N, 3) [m, base frame], the board's
-    normal force on the tip (N,) [N], the intended path (M, 2) [m, base x, y], the board's
-    height [m] and the force setpoint [N]."""
+    """What was written.
+
+    Parameters
+    ----------
+    times : numpy.ndarray, (N,)
+        Time of each control cycle [s].
+    tips : numpy.ndarray, (N, 3)
+        Tip positions, base frame [m].
+    contact_force : numpy.ndarray, (N,)
+        The board's normal force on the tip [N].
+    intended : numpy.ndarray, (M, 2)
+        The intended path, base x and y [m].
+    board_height : float
+        Height of the board's face, base z [m].
+    setpoint : float
+        The force setpoint [N].
+    """
 
     times: NDArray
     tips: NDArray
@@ -133,8 +150,16 @@ def write_word(
     speed: float = 0.02,
     seed: int = 0,
 ) -> WritingRun:
-    """Write `word` on the twin's whiteboard: z presses with `force` [N], the simulated hand
-    moves the tip along the letters at about `speed` [m/s]."""
+    """Write `word` on the twin's whiteboard.
+
+    z presses with `force` [N], the simulated hand moves the tip along the letters at about
+    `speed` [m/s]; `seed` draws the scene, the hand's tremor and the sensor's noise.
+
+    Raises
+    ------
+    InvalidInputError
+        If `force` is not in [0.5, 40] N, or the word cannot be written (`word_path`).
+    """
     if not 0.5 <= force <= 40.0:
         raise InvalidInputError(f"force must be in [0.5, 40] N, got {force}")
     centre = np.array(BOARD_CENTRE)
@@ -204,9 +229,12 @@ def _normal_force(cell: SimCell, geom: int) -> float:
 
 
 def writing_measures(run: WritingRun) -> dict:
-    """Contact force while writing (mean, std, min, max [N]), the share of the strokes
-    written in contact, and the trace's distance from the intended letters (median, 95th
-    percentile, max [mm])."""
+    """The measures of a run, by name.
+
+    Contact force while writing (mean, std, min, max [N]), the share of the strokes written
+    in contact, and the trace's distance from the intended letters (median, 95th percentile,
+    max [mm]).
+    """
     moving = slice(round(PRESS_ON / np.median(np.diff(run.times))), None)  # after pressing on
     force = run.contact_force[moving]
     tips = run.tips[moving, :2]
@@ -231,8 +259,12 @@ def writing_measures(run: WritingRun) -> dict:
 
 
 def writing_experiment(out_dir: Path, word: str = "hrca", force: float = 5.0) -> dict:
-    """Write `word`; save DIR/strokes.png (the trace on the board), DIR/force.png, and
-    DIR/results.json and DIR/report.md with `writing_measures`."""
+    """Write `word` with `force` [N] and save the figures and the results.
+
+    DIR/strokes.png (the trace on the board), DIR/force.png, and DIR/results.json and
+    DIR/report.md with `writing_measures`, into `out_dir` (DIR, made if missing); returns
+    the results.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
