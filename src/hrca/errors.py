@@ -18,10 +18,15 @@ class DeviceError(HrcaError):
 
 
 class UnreachablePoseError(HrcaError):
-    """A commanded tool pose is outside the workspace, beyond a joint limit or too far from
-    where the robot is for one control cycle; the robot holds instead of moving."""
+    """A commanded tool pose cannot be reached; the robot holds instead of moving.
+
+    It is outside the workspace, beyond a joint limit or too far from where the robot is for
+    one control cycle.
+    """
 
 
 class FileWriteError(HrcaError, OSError):
-    """A file could not be written (no space, no permission, ...); the message names the file
-    asked for, never a temporary one beside it."""
+    """A file could not be written (no space, no permission, ...).
+
+    The message names the file asked for, never a temporary one beside it.
+    """

@@ -29,8 +29,9 @@ _KINDS = {
 
 
 def writable_target(path: str | os.PathLike) -> Path:
-    """The file that writing `path` replaces: `path`, or the file a symbolic link at `path`
-    leads to.
+    """The file that writing `path` replaces.
+
+    `path`, or the file a symbolic link at `path` leads to.
 
     Raises
     ------
@@ -73,16 +74,19 @@ def make_folder(path: str | os.PathLike) -> Path:
 def write_error(
     path: str | os.PathLike, error: OSError, reason: str | None = None
 ) -> FileWriteError:
-    """A `FileWriteError` for `error` met while writing `path`, naming `path` (not the file
-    beside it that the OS names)."""
+    """A `FileWriteError` for `error` met while writing `path`.
+
+    It names `path` (not the file beside it that the OS names), or gives `reason` if given.
+    """
     failure = FileWriteError(f"cannot write {path}: {reason or error.strerror or error}")
     failure.errno = error.errno
     return failure
 
 
 def replace_file(finished: str | os.PathLike, path: str | os.PathLike) -> None:
-    """Put the complete file `finished` (beside `path`'s target) in its place: fsync it, give
-    it a new file's permissions, rename it onto the target, fsync the folder.
+    """Put the complete file `finished` (beside `path`'s target) in its place.
+
+    fsync it, give it a new file's permissions, rename it onto the target, fsync the folder.
 
     Raises
     ------
@@ -111,9 +115,10 @@ def replace_file(finished: str | os.PathLike, path: str | os.PathLike) -> None:
 
 @contextlib.contextmanager
 def atomic_write(path: str | os.PathLike) -> Iterator[Path]:
-    """A temporary file beside `path`'s target (``.NAME.XXXXXXXX.tmp``) for the caller to
-    write, put in place of the target (`replace_file`) when the block ends, removed if it
-    raises.
+    """A temporary file beside `path`'s target for the caller to write.
+
+    ``.NAME.XXXXXXXX.tmp``, put in place of the target (`replace_file`) when the block ends,
+    removed if it raises.
 
     Raises
     ------
@@ -136,8 +141,22 @@ def atomic_write(path: str | os.PathLike) -> Iterator[Path]:
 
 
 def refuse_same_file(path: str | os.PathLike, source: str | os.PathLike, what: str) -> None:
-    """Raise InvalidInputError if `path` is the file `source` (by any name: a link, another
-    spelling), which writing `path` would destroy; `what` says what `source` is."""
+    """Refuse to write `path` if it is the file `source`, which writing it would destroy.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file to be written.
+    source : str or os.PathLike
+        The file it must not be (by any name: a link, another spelling).
+    what : str
+        What `source` is, for the message.
+
+    Raises
+    ------
+    InvalidInputError
+        If `path` is `source`.
+    """
     try:
         same = os.path.samefile(path, source)
     except OSError:  # one of them does not exist

@@ -83,7 +83,13 @@ def read_json(path: str | os.PathLike, expected_format: str, versions: set[int])
 def load_document(
     from_dict: Callable[[dict[str, Any]], Loaded], document: dict[str, Any], path: str | os.PathLike
 ) -> Loaded:
-    """``from_dict(document)``, turning a missing or bad field into a FileFormatError on `path`."""
+    """``from_dict(document)``, turning a missing or bad field into a FileFormatError.
+
+    Raises
+    ------
+    FileFormatError
+        If a field is missing or bad (the message names `path`).
+    """
     try:
         return from_dict(document)
     except KeyError as error:
@@ -93,9 +99,11 @@ def load_document(
 
 
 class JsonDocument:
-    """A mixin for objects stored as one JSON document: set FORMAT (and VERSION, the version
-    written, and READS, the versions read, if older ones are still read) and define
-    `to_dict` / `from_dict`; `save` and `load` follow."""
+    """A mixin for objects stored as one JSON document.
+
+    Set FORMAT (and VERSION, the version written, and READS, the versions read, if older
+    ones are still read) and define `to_dict` / `from_dict`; `save` and `load` follow.
+    """
 
     FORMAT: ClassVar[str]
     VERSION: ClassVar[int] = 1
@@ -107,7 +115,13 @@ class JsonDocument:
 
     @classmethod
     def from_dict(cls, document: dict[str, Any]) -> Self:
-        """Inverse of `to_dict`; raises InvalidInputError or KeyError on bad content."""
+        """Inverse of `to_dict`.
+
+        Raises
+        ------
+        InvalidInputError, KeyError
+            On bad content.
+        """
         raise NotImplementedError
 
     def save(self, path: str | os.PathLike) -> None:
@@ -116,6 +130,14 @@ class JsonDocument:
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> Self:
-        """Read a document written by `save`; raises FileFormatError naming what is wrong."""
+        """Read a document written by `save`.
+
+        Raises
+        ------
+        FileNotFoundError
+            If there is no such file.
+        FileFormatError
+            Naming what is wrong with it.
+        """
         versions = set(cls.READS) | {cls.VERSION}
         return load_document(cls.from_dict, read_json(path, cls.FORMAT, versions), path)

@@ -15,7 +15,10 @@ def smoothstep(u: ArrayLike) -> NDArray:
 
 
 def minimum_jerk(u: float) -> tuple[float, float]:
-    """5th-order minimum-jerk s(u) and ds/du at u (clipped to [0, 1]): the profile of a
-    human reach (Flash and Hogan), zero velocity and acceleration at both ends."""
+    """5th-order minimum-jerk s(u) and ds/du at u (clipped to [0, 1]).
+
+    The profile of a human reach (Flash and Hogan): zero velocity and acceleration at both
+    ends.
+    """
     u = min(max(u, 0.0), 1.0)
     return u**3 * (10.0 - 15.0 * u + 6.0 * u**2), 30.0 * u**2 * (1.0 - u) ** 2

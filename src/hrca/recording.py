@@ -84,8 +84,10 @@ _LIBVER: Final = ("v110", "v110")  # SWMR needs ≥ 1.10; capped so HDF5 1.10+ c
 
 
 def _append_rows(dataset: h5py.Dataset, start: int, values: NDArray) -> None:
-    """Grow `dataset` along axis 0 and write `values` at row `start` (h5py's low-level API:
-    a third of the cost of ``dataset[start:] = values``)."""
+    """Grow `dataset` along axis 0 and write `values` at row `start`.
+
+    h5py's low-level API: a third of the cost of ``dataset[start:] = values``.
+    """
     dataset_id = dataset.id
     dataset_id.set_extent((start + values.shape[0], *values.shape[1:]))
     file_space = dataset_id.get_space()
@@ -101,19 +103,22 @@ class RecordingClosedError(HrcaError):
 class Demonstration:
     """One recorded demonstration, as read back by `read_demonstration`.
 
-    Attributes
+    Parameters
     ----------
-    times : (N,) [s]
-    positions, quaternions : (N, 3) [m], (N, 4) (w, x, y, z)
-        Measured tool pose T_base_tool.
-    joints : (N, 6) [rad]
-    wrench_raw : (N, 6) [N, N·m]
-        [fx, fy, fz, tx, ty, tz] in the sensor frame.
-    wrench_control : (N, 6) [N, N·m]
-        Compensated wrench in the control frame (`control_frame`).
-    commanded_positions, commanded_quaternions : (N, 3) [m], (N, 4)
-        Commanded tool pose, base frame.
-    events : list of (time [s], name)
+    times : numpy.ndarray, (N,)
+        Sample times [s].
+    positions, quaternions : numpy.ndarray, (N, 3) and (N, 4)
+        Measured tool pose T_base_tool [m], (w, x, y, z).
+    joints : numpy.ndarray, (N, 6)
+        Joint positions [rad].
+    wrench_raw : numpy.ndarray, (N, 6)
+        [fx, fy, fz, tx, ty, tz] in the sensor frame [N, N·m].
+    wrench_control : numpy.ndarray, (N, 6)
+        Compensated wrench in the control frame (``metadata["control_frame"]``) [N, N·m].
+    commanded_positions, commanded_quaternions : numpy.ndarray, (N, 3) and (N, 4)
+        Commanded tool pose, base frame [m], (w, x, y, z).
+    events : list of (float, str)
+        (time [s], name) of each event.
     hole : Pose or None
         T_base_hole, the demonstrated hole in the base frame, if it was set.
     T_tool_sensor : Pose
@@ -200,7 +205,7 @@ class DemonstrationWriter:
 
     Parameters
     ----------
-    path : path-like
+    path : str or os.PathLike
         The file to create; an existing file is refused unless `overwrite`, as is a partial
         file left by a recording that never finished (with `overwrite` it is replaced, and a
         warning logged). Anything there but a regular file is refused (a symbolic link is
@@ -227,10 +232,6 @@ class DemonstrationWriter:
     overwrite : bool
         Replace an existing file (when the recording is closed).
 
-    Use it as a context manager (a block that raises leaves the recording unfinished: as
-    `abandon`), or call `close` yourself; `append` runs once per control cycle and costs a
-    few µs (a block write costs about a millisecond every `flush_every`).
-
     Raises
     ------
     InvalidInputError
@@ -238,6 +239,12 @@ class DemonstrationWriter:
         target that is not a regular file.
     FileWriteError
         If the partial file cannot be created.
+
+    Notes
+    -----
+    Use it as a context manager (a block that raises leaves the recording unfinished: as
+    `abandon`), or call `close` yourself; `append` runs once per control cycle and costs a
+    few µs (a block write costs about a millisecond every `flush_every`).
     """
 
     def __init__(
@@ -392,8 +399,17 @@ class DemonstrationWriter:
             raise RecordingClosedError(f"cannot {action}: the recording {self.path} is closed")
 
     def set_hole(self, T_base_hole: Pose) -> None:
-        """Set (or replace) the demonstrated hole's pose T_base_hole (base frame); written and
-        flushed at once."""
+        """Set (or replace) the demonstrated hole's pose T_base_hole (base frame).
+
+        Written and flushed at once.
+
+        Raises
+        ------
+        InvalidInputError
+            If `T_base_hole` is not a Pose.
+        RecordingClosedError
+            After `close`.
+        """
         self._check_open("set the hole")
         if not isinstance(T_base_hole, Pose):
             raise InvalidInputError(f"T_base_hole must be a Pose, got {T_base_hole!r}")
@@ -414,14 +430,15 @@ class DemonstrationWriter:
         Parameters
         ----------
         time : float
-            [s], strictly greater than the previous sample's.
+            The sample's time [s], strictly greater than the previous sample's.
         tool : Pose
             Measured T_base_tool.
-        joints : (6,) [rad]
-        wrench_raw : (6,) [N, N·m]
-            [fx, fy, fz, tx, ty, tz] in the sensor frame.
-        wrench_control : (6,) [N, N·m]
-            The compensated wrench in the control frame.
+        joints : array_like, (6,)
+            Joint positions [rad].
+        wrench_raw : array_like, (6,)
+            [fx, fy, fz, tx, ty, tz] in the sensor frame [N, N·m].
+        wrench_control : array_like, (6,)
+            The compensated wrench in the control frame [N, N·m].
         commanded : Pose
             Commanded T_base_tool.
 
@@ -480,8 +497,10 @@ class DemonstrationWriter:
                 )
 
     def event(self, time: float, name: str) -> None:
-        """Record an event (a pedal press, a task step: ``"pedal"``, ``"start"``, ``"insert"``,
-        ``"stop"``, …) at `time` [s]; written with the next block.
+        """Record an event `name` at `time` [s]; written with the next block.
+
+        Events are pedal presses and task steps: ``"pedal"``, ``"start"``, ``"insert"``,
+        ``"stop"``, ….
 
         Raises
         ------
@@ -545,11 +564,13 @@ class DemonstrationWriter:
 
     @property
     def closed(self) -> bool:
+        """Whether the recording is closed (by `close` or `abandon`)."""
         return self._closed
 
     def close(self) -> None:
-        """Write what is buffered, mark the file complete, close it and rename it onto
-        `path` (idempotent).
+        """Write what is buffered, mark the file complete, close it and rename it onto `path`.
+
+        Idempotent.
 
         Raises
         ------
@@ -561,13 +582,18 @@ class DemonstrationWriter:
             replace_file(self.partial_path, self.path)
 
     def abandon(self) -> None:
-        """Write what is buffered and close the file as it is, unfinished (``complete`` 0),
-        at `partial_path`; `path` is left as it was (idempotent; a no-op after `close`)."""
+        """Write what is buffered and close the file as it is, unfinished (``complete`` 0).
+
+        It stays at `partial_path`; `path` is left as it was (idempotent; a no-op after
+        `close`).
+        """
         self._finish(complete=False)
 
     def _finish(self, complete: bool) -> bool:
-        """Write the buffer, mark the file complete where asked, close it; False if it was
-        closed already."""
+        """Write the buffer, mark the file complete where asked, close it.
+
+        False if it was closed already.
+        """
         if self._closed:
             return False
         try:

@@ -27,7 +27,7 @@ def finite_array(name: str, value: ArrayLike, shape: Sequence[int | None] | None
     ----------
     name : str
         Name of the argument, used in the error message.
-    value : array-like
+    value : array_like
         The input.
     shape : sequence of int or None, optional
         Expected shape; `None` in a position accepts any length there.
@@ -59,7 +59,13 @@ def finite_array(name: str, value: ArrayLike, shape: Sequence[int | None] | None
 
 
 def positive_float(name: str, value: float) -> float:
-    """Return `value` as a float, checking that it is a finite real number > 0."""
+    """Return `value` as a float, checking that it is a finite real number > 0.
+
+    Raises
+    ------
+    InvalidInputError
+        If it is not (the message names `name`).
+    """
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise InvalidInputError(f"{name} must be a finite number > 0, got {value!r}")
     number = float(value)
@@ -69,8 +75,15 @@ def positive_float(name: str, value: float) -> float:
 
 
 def float_in(name: str, value: float, low: float, high: float, low_open: bool = False) -> float:
-    """Return `value` as a float, checking that it is a finite real number in [low, high]
-    ((low, high] where `low_open`)."""
+    """Return `value` as a float, checking that it is a finite real number in [low, high].
+
+    (low, high] where `low_open`.
+
+    Raises
+    ------
+    InvalidInputError
+        If it is not (the message names `name` and the interval).
+    """
     interval = f"{'(' if low_open else '['}{low:g}, {high:g}]"
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise InvalidInputError(f"{name} must be a finite number in {interval}, got {value!r}")
@@ -119,7 +132,13 @@ def unit_quaternions(name: str, value: ArrayLike) -> NDArray:
 
 
 def increasing_times(name: str, value: ArrayLike, min_samples: int = 2) -> NDArray:
-    """Return time stamps (T,) [s] as float64, checking they are finite and strictly increasing."""
+    """Return time stamps (T,) [s] as float64, checking they are finite and increasing.
+
+    Raises
+    ------
+    InvalidInputError
+        If they are not finite, not strictly increasing, or fewer than `min_samples`.
+    """
     times = finite_array(name, value, (None,))
     if times.size < min_samples:
         raise InvalidInputError(f"{name} needs at least {min_samples} samples, got {times.size}")
@@ -134,7 +153,13 @@ def increasing_times(name: str, value: ArrayLike, min_samples: int = 2) -> NDArr
 
 
 def vector_batch(name: str, values: ArrayLike | None, width: int, default: NDArray) -> NDArray:
-    """Vectors (B, width) from None (→ `default` (width,)), one vector (width,) or (B, width)."""
+    """Vectors (B, width) from None (→ `default` (width,)), one vector (width,) or (B, width).
+
+    Raises
+    ------
+    InvalidInputError
+        If `values` has another shape, no rows, or holds NaN or Inf.
+    """
     if values is None:
         return default[None, :].copy()
     array = finite_array(name, values)
@@ -150,7 +175,13 @@ def vector_batch(name: str, values: ArrayLike | None, width: int, default: NDArr
 
 
 def broadcast_batches(**batches: NDArray) -> list[NDArray]:
-    """Arrays (B_i, w_i) broadcast to one batch size B (each B_i is 1 or B)."""
+    """Arrays (B_i, w_i) broadcast to one batch size B (each B_i is 1 or B).
+
+    Raises
+    ------
+    InvalidInputError
+        If two batch sizes other than 1 differ.
+    """
     sizes = {array.shape[0] for array in batches.values()} - {1}
     if len(sizes) > 1:
         given = ", ".join(f"{name}: {array.shape[0]}" for name, array in batches.items())

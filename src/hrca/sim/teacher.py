@@ -58,6 +58,8 @@ _Z = np.array([0.0, 0.0, 1.0])
 class TeacherParams:
     """How the simulated person moves and pushes (SI units; ranges are drawn per person).
 
+    Parameters
+    ----------
     approach_height, contact_height, insert_depth : float
         Bolt tip above the hole's opening when aligning and where the careful entry starts,
         and below the opening at the end [m].
