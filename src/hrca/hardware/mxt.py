@@ -151,9 +151,9 @@ class MxtPacket:
     bit_top, bit_mask, io_data : int
         First signal number, mask of the bits written, and the 16 signals' bits.
     t_count : int
-        The u16 counter of the I/O block.
+        The controller's timeout counter (u16).
     c_count : int
-        The u32 counter.
+        The packet counter (u32; the controller is taken to echo a command's in its reply).
     blocks : tuple of MxtBlock, (3,)
         The three extra reply blocks.
     """
