@@ -1,8 +1,8 @@
 """The DMP demo: learn one synthetic 6-DoF demonstration, send it to new goals, plot it.
 
-This is the main job until the assembly exists: it shows the learned skill reproducing the
-demonstration, reaching goals moved by a few centimetres and turned by up to 30°, holding
-them, and keeping the demonstrated shape.
+It shows the DMP library on its own: the learned motion reproducing the demonstration,
+reaching goals moved by a few centimetres and turned by up to 30°, holding them, and keeping
+the demonstrated shape.
 """
 
 from __future__ import annotations
