@@ -8,9 +8,9 @@ import pytest
 from hardware_fakes import melfa_robot
 
 from hrca.errors import DeviceError, InvalidInputError
-from hrca.hardware.melfa import IoReading, IoRequest
 from hrca.hardware.melfa_hand import HandSignals, MelfaGripper
 from hrca.hardware.mxt import IoType
+from hrca.hardware.mxt_link import IoReading, IoRequest
 
 #: Offset of the I/O fields in an Mxt packet: send_io_type, recv_io_type, bit_top, bit_mask,
 #: io_data (5 × u16, little-endian).

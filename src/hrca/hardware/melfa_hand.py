@@ -17,8 +17,9 @@ from dataclasses import dataclass
 from hrca.devices import Clock, Gripper
 from hrca.errors import DeviceError, InvalidInputError
 from hrca.geometry import Pose
-from hrca.hardware.melfa import IoReading, IoRequest, MelfaRobot
+from hrca.hardware.melfa import MelfaRobot
 from hrca.hardware.mxt import IoType
+from hrca.hardware.mxt_link import IoReading, IoRequest
 from hrca.validation import positive_float
 
 #: Signals one Mxt I/O request covers, from its first signal.
