@@ -127,6 +127,17 @@ def test_replies_lost_in_a_row_stop_the_robot(fake_melfa, robot):
     assert len(fake_melfa.received) == sent  # nothing more is sent after the stop
 
 
+def test_joint_velocities_span_the_cycles_between_two_replies(fake_melfa, robot):
+    start = robot.state()
+    fake_melfa.inject("drop")
+    robot.command(shifted(start.tool, dx=0.0002))  # lost: the state stays
+    assert robot.state() is start
+    state = robot.command(shifted(start.tool, dx=0.0005))
+    expected = (state.joints - start.joints) / (2 * robot.period)  # two counter steps
+    np.testing.assert_allclose(state.joint_velocities, expected, atol=1e-9)
+    assert state.joint_velocities[0] == pytest.approx(0.0005 / 0.007, rel=1e-3)
+
+
 def test_late_reply_is_counted_and_its_feedback_used(fake_melfa, robot):
     start = robot.state().tool
     robot.command(shifted(start, dx=0.0002))
