@@ -176,8 +176,7 @@ class MelfaRobot(Robot):
         self.stiffness = np.zeros(6)
         self._commanded: Pose | None = None
         self._commanded_joints: NDArray | None = None
-        self._state: RobotState | None = None
-        self._state_of: MxtFeedback | None = None
+        self._measurement: tuple[MxtFeedback, RobotState] | None = None
 
     @property
     def period(self) -> float:
@@ -226,11 +225,9 @@ class MelfaRobot(Robot):
         feedback = self.link.feedback
         if feedback is None:
             raise DeviceError("the MELFA robot is not connected; call connect() first")
-        if feedback is not self._state_of:
-            self._state = self._measured(feedback)
-            self._state_of = feedback
-        assert self._state is not None
-        return self._state
+        if self._measurement is None or self._measurement[0] is not feedback:
+            self._measurement = (feedback, self._measured(feedback))
+        return self._measurement[1]
 
     def request_io(self, request: IoRequest) -> None:
         """Send `request` with the next command packet (one packet; a later request made
