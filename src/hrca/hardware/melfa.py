@@ -8,8 +8,8 @@ its feedback: measured pose, joints and posture flags.
 
 Boundary conversions: positions mm ↔ m; orientation (A, B, C) [rad] with
 R = Rz(C)·Ry(B)·Rx(A) in the robot base frame (roll, pitch, yaw about the fixed base axes)
-↔ quaternion (w, x, y, z). Targets send A and C as the equivalent angles nearest the last
-feedback, so a tool pointing down (A ≈ ±π) never jumps by 2π between cycles, and the
+↔ quaternion (w, x, y, z). Targets carry A and C as the equivalent angles nearest the last
+feedback (a tool pointing down, A ≈ ±π, never jumps by 2π between cycles) and the
 feedback's posture flags unchanged.
 
 Stiffness mode: the MELFA's compliance control (``Cmp Tool`` / ``CmpG``) is set by the robot
