@@ -10,7 +10,14 @@ from realsense_recording import record
 
 from hrca.assembly.task import TaskSettings
 from hrca.cell.config import load_cell_config
-from hrca.cell.events import CycleSample, EventBus, FrameCaptured, SessionEnded, StepChanged
+from hrca.cell.events import (
+    CycleSample,
+    EventBus,
+    FrameCaptured,
+    Message,
+    SessionEnded,
+    StepChanged,
+)
 from hrca.cell.real import assemble_on_cell, teach_on_cell
 from hrca.hardware.pedal import EvdevPedal
 from hrca.randomness import Stream, stream
@@ -165,7 +172,10 @@ def test_a_teaching_session_records_a_push_on_the_fakes(tmp_path, fake_melfa, fa
         seen.append(event)
         if isinstance(event, StepChanged) and event.step == "teaching":
             fake_netft.wrench = np.array([0.0, 6.0, 0.0, 0.0, 0.0, 0.0])  # a hand pushes +y
-        if isinstance(event, CycleSample) and sum(isinstance(e, CycleSample) for e in seen) == 150:
+        cycles = sum(isinstance(e, CycleSample) for e in seen)
+        if isinstance(event, CycleSample) and cycles == 60:
+            fake_melfa.inject("drop", 3)  # three replies lost: the state repeats
+        if isinstance(event, CycleSample) and cycles == 150:
             pedal.press()
 
     events.subscribe(push_then_stop)
@@ -184,3 +194,7 @@ def test_a_teaching_session_records_a_push_on_the_fakes(tmp_path, fake_melfa, fa
     assert demo.metadata["control_frame"] == "base"
     steps = [e.step for e in seen if isinstance(e, StepChanged)]
     assert steps == ["wait_for_start", "teaching", "done"]
+    # The cycles without a new state are reported and left out of the file, not a crash.
+    warnings = [e.text for e in seen if isinstance(e, Message) and e.level == "warning"]
+    assert any("no new robot state" in text for text in warnings)
+    assert len(demo) < sum(isinstance(e, CycleSample) for e in seen)

@@ -5,13 +5,21 @@ goes to the demonstration file and the event stream as it happens."""
 from __future__ import annotations
 
 import contextlib
+import logging
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
 
 from hrca.cell.devices import CellDevices
-from hrca.cell.events import CycleSample, EventBus, SafetyStop, SessionEnded, StepChanged
+from hrca.cell.events import (
+    CycleSample,
+    EventBus,
+    Message,
+    SafetyStop,
+    SessionEnded,
+    StepChanged,
+)
 from hrca.control.admittance import AdmittanceController, KTCStep, Stop
 from hrca.control.teaching import TeachingOutcome, run_teaching
 from hrca.devices import ForceTorqueSensor, RobotState, Wrench
@@ -63,11 +71,15 @@ PROMPTS = {
 }
 SESSION = "teaching"
 
+log = logging.getLogger(__name__)
+
 
 class TeachingSession:
     """One demonstration on `devices`, real or twin: a person hand-guides the robot with the
-    KTC; the pedal starts and ends the recording; every cycle goes to the demonstration file
-    as it happens, and to the event stream.
+    KTC; the pedal starts and ends the recording; every cycle goes to the event stream, and to
+    the demonstration file as it happens where it brought a new robot state (a cycle whose
+    reply was lost on the link repeats the last state: it is counted and reported, not
+    recorded twice).
 
     Parameters
     ----------
@@ -141,8 +153,15 @@ class TeachingSession:
                 writer.event(state.time, "pedal")
             self._step("teaching")
 
+            stale = 0  # cycles whose robot state was not new (a reply lost on the link)
+            last_time = -np.inf
+
             def cycle(state: RobotState, wrench: Wrench, step: KTCStep) -> bool:
-                if writer is not None:
+                nonlocal stale, last_time
+                fresh = state.time > last_time
+                last_time = max(last_time, state.time)
+                stale += not fresh
+                if writer is not None and fresh:
                     writer.append(
                         state.time,
                         state.tool,
@@ -161,6 +180,10 @@ class TeachingSession:
 
             outcome = run_teaching(robot, sensor, self.controller, cycle, self.max_duration)
             end = robot.state()
+            if stale:
+                text = f"{stale} cycles brought no new robot state (lost replies); not recorded"
+                log.warning(text)
+                self.events.publish(Message(end.time, "warning", text))
             if outcome.stop is not Stop.NONE:
                 self.events.publish(SafetyStop(end.time, f"the KTC stopped: {outcome.stop.name}"))
             if writer is not None:
