@@ -3,6 +3,7 @@ link opens, connected in order, the session run, everything closed again."""
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -64,12 +65,8 @@ def teach_on_cell(
     controller = build_controller(devices, config.ktc, config.safety, config.tool)
     session = TeachingSession(devices, controller, out, _robot_name(config), events)
     holes = [] if detector is None else holes_before_teaching(devices, detector, session.events)
-    camera, devices.camera = devices.camera, None  # done with it: not connected again
-    try:
-        with devices:
-            return session.run(holes)
-    finally:
-        devices.camera = camera
+    with replace(devices, camera=None):  # done with the camera: not connected again
+        return session.run(holes)
 
 
 def assemble_on_cell(
