@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from hrca.assembly.search import HoleSearch, SearchResult, SearchSettings
 from hrca.assembly.skill import Skill
 from hrca.control.admittance import SafetyLimits
 from hrca.control.motion import straight_line
@@ -131,6 +132,9 @@ class TaskSettings:
     workspace : tuple, (2, 3)
         The box the whole planned movement must stay in, lower and upper corner, base frame
         [m]: where the arm reaches with the bolt pointing down.
+    search : SearchSettings, optional
+        How to search for the hole when the bolt stops on the bar short of the depth (None:
+        no search, "not inserted" at once).
     """
 
     pedal_timeout: float = 60.0
@@ -146,6 +150,7 @@ class TaskSettings:
     workspace: tuple[tuple[float, float, float], tuple[float, float, float]] = (
         SafetyLimits().workspace
     )
+    search: SearchSettings | None = None
 
 
 @dataclass(frozen=True)
@@ -198,6 +203,8 @@ class TaskOutcome:
         How far the bolt moved while held [m].
     final_pose : Pose or None
         The tool's pose when the run ended, T_base_tool.
+    search : SearchResult or None
+        How the search for a missed hole went, where one ran.
     """
 
     success: bool = False
@@ -213,6 +220,7 @@ class TaskOutcome:
     wrenches: NDArray = field(default_factory=lambda: np.zeros((0, 6)))
     hold_displacement: float | None = None
     final_pose: Pose | None = None
+    search: SearchResult | None = None
 
 
 class StepFailedError(HrcaError):
@@ -385,13 +393,34 @@ class AssemblyTask:
             outcome.measured = np.array(measured).reshape(-1, 3)
             outcome.wrenches = np.array(wrenches).reshape(-1, 6)
         depth, lateral = _depth_and_lateral(robot.state().tool.position, T_base_hole)
+        last = plan.pose(len(plan) - 1)
+        searched = ""
+        if depth < s.success_depth and s.search is not None:
+            search = HoleSearch(robot, self.sensor, T_base_hole, s.search, self.observer.cycle)
+            result = search.run(-self.skill.T_hole_tool.position[2])
+            outcome.search = result
+            last = search.last_command or last
+            if not result.found:
+                self._back_off(T_base_hole, last)
+                raise StepFailedError(
+                    f"not inserted: tip {1e3 * depth:.1f} mm below the opening; the search "
+                    f"found no hole: {result.reason}"
+                )
+            T_base_hole = result.T_base_hole  # the outcome keeps what the camera saw
+            depth, lateral = _depth_and_lateral(robot.state().tool.position, T_base_hole)
+            searched = (
+                f" after a {result.duration:.1f} s search (the hole was "
+                f"{1e3 * result.distance:.2f} mm from where it was seen)"
+            )
         if depth < s.success_depth or lateral > s.success_lateral:
-            self._back_off(T_base_hole, plan.pose(len(plan) - 1))
+            self._back_off(T_base_hole, last)
             raise StepFailedError(
                 f"not inserted: tip {1e3 * depth:.1f} mm below the opening (need "
-                f"{1e3 * s.success_depth:.0f}), {1e3 * lateral:.2f} mm off the axis"
+                f"{1e3 * s.success_depth:.0f}), {1e3 * lateral:.2f} mm off the axis{searched}"
             )
-        self._close(outcome, f"inserted {1e3 * depth:.1f} mm, {1e3 * lateral:.2f} mm off axis")
+        self._close(
+            outcome, f"inserted {1e3 * depth:.1f} mm, {1e3 * lateral:.2f} mm off axis{searched}"
+        )
 
     def _hold(self, outcome: TaskOutcome) -> None:
         robot = self.robot

@@ -138,6 +138,10 @@ class SimRGBDCamera(RGBDCamera):
     segmentation : bool
         Render the ground-truth segmentation into ``extras["segmentation"]`` (a second
         render pass: about a third of the time of a frame).
+    calibration_error : Pose, optional
+        How far the extrinsic calibration is off: frames report ``T_base_camera`` as the true
+        optical frame composed with this error (in the optical frame), as a hand–eye
+        calibration that is off would; the image is rendered from the true pose. None: exact.
 
     Attributes
     ----------
@@ -151,6 +155,7 @@ class SimRGBDCamera(RGBDCamera):
         rng: np.random.Generator,
         noise: DepthNoise | None = None,
         segmentation: bool = True,
+        calibration_error: Pose | None = None,
     ) -> None:
         if not isinstance(rng, np.random.Generator):
             raise InvalidInputError(
@@ -162,6 +167,11 @@ class SimRGBDCamera(RGBDCamera):
         self.rng = rng
         self.noise = noise
         self.segmentation = bool(segmentation)
+        if calibration_error is not None and not isinstance(calibration_error, Pose):
+            raise InvalidInputError(
+                f"calibration_error must be a Pose or None, got {calibration_error!r}"
+            )
+        self.calibration_error = calibration_error
         model = cell.model
         self.labels = semantic_labels(model)
         self._camera = _camera_id(model, CAMERA_NAME)
@@ -257,8 +267,14 @@ class SimRGBDCamera(RGBDCamera):
             self._release()
         self._release = self._context = self._gl = self._scene = None
 
+    def _calibrated(self, T_base_camera: Pose) -> Pose:
+        """What the calibration says of the true optical frame `T_base_camera`."""
+        if self.calibration_error is None:
+            return T_base_camera
+        return T_base_camera @ self.calibration_error
+
     def T_base_camera(self) -> Pose:
-        """The camera's pose now.
+        """The camera's true pose now (ground truth; frames report the calibrated one).
 
         Returns
         -------
@@ -275,7 +291,8 @@ class SimRGBDCamera(RGBDCamera):
         -------
         RGBDFrame
             colour (H, W, 3) uint8, depth (H, W) float32 [m] (0 = invalid), the intrinsics,
-            time = the cell's simulated time [s], T_base_camera (optical frame), and extras
+            time = the cell's simulated time [s], T_base_camera (optical frame, as calibrated:
+            see `calibration_error`), and extras
             "depth_true" (H, W) float32 [m] (0 = nothing seen) and, unless turned off,
             "segmentation" (H, W) int32 geom ids (-1 = nothing seen; see `labels`).
         """
@@ -310,7 +327,7 @@ class SimRGBDCamera(RGBDCamera):
             depth=depth,
             intrinsics=self._intrinsics,
             time=float(self._data.time),
-            T_base_camera=self._extrinsics(),
+            T_base_camera=self._calibrated(self._extrinsics()),
             extras=extras,
         )
 

@@ -15,11 +15,11 @@ from hrca.assembly.task import TaskOutcome, TaskSettings
 from hrca.cell.assembly import AssemblySession
 from hrca.cell.events import EventBus, StepChanged
 from hrca.cell.twin.devices import twin_devices
-from hrca.geometry import quat_rotate
+from hrca.geometry import Pose, quat_rotate
 from hrca.randomness import Stream, stream
 from hrca.sim.cell import SimCell
 from hrca.sim.pedal import SimStepSignal
-from hrca.sim.scene import PlacementRanges, sample_scene
+from hrca.sim.scene import BarGeometry, PlacementRanges, sample_scene
 from hrca.sim.worker import SimulatedWorker
 from hrca.vision.pipeline import Detector
 
@@ -50,15 +50,18 @@ def assemble_in_twin(
     settings: TaskSettings | None = None,
     ranges: PlacementRanges | None = None,
     events: EventBus | None = None,
+    bar: BarGeometry | None = None,
+    calibration_error: Pose | None = None,
 ) -> TwinRun:
     """Place the bar from `seed` (within `ranges`), run an `AssemblySession` for `hole` (None:
     at random, drawn from the seed) with the simulated worker listening to its steps, and
     score it against the scene's ground truth. The sensor's noise, the camera's noise and the
     hole choice each draw from their own stream of the seed; the session publishes on
-    `events` (a new bus by default)."""
-    scene = sample_scene(seed, ranges)
+    `events` (a new bus by default). `bar` changes the bar's geometry (e.g. its holes'
+    clearance); `calibration_error` puts the camera's extrinsic calibration off."""
+    scene = sample_scene(seed, ranges, bar)
     cell = SimCell(scene)
-    devices = twin_devices(cell, seed)
+    devices = twin_devices(cell, seed, calibration_error=calibration_error)
     with devices:
         assert isinstance(devices.pedal, SimStepSignal)
         worker = SimulatedWorker(cell, devices.pedal)

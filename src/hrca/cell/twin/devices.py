@@ -22,16 +22,20 @@ from hrca.sim.robot import SimRobot
 CALIBRATION_TILTS = ((0.0, 0.0, 0.0), (0.6, 0.0, 0.0), (0.0, 0.6, 0.0), (-0.5, 0.0, 0.4))
 
 
-def twin_devices(cell: SimCell, noise_seed: int, camera: bool = True) -> CellDevices:
-    """The devices of `cell` (not connected): robot, F/T sensor, camera (where `camera`),
-    pedal and gripper on simulated time; the sensor's and the camera's noise from their own
-    streams of `noise_seed` (`hrca.randomness`)."""
+def twin_devices(
+    cell: SimCell, noise_seed: int, camera: bool = True, calibration_error: Pose | None = None
+) -> CellDevices:
+    """The devices of `cell` (not connected): robot, F/T sensor, camera (where `camera`;
+    its extrinsic calibration off by `calibration_error`, see `SimRGBDCamera`), pedal and
+    gripper on simulated time; the sensor's and the camera's noise from their own streams of
+    `noise_seed` (`hrca.randomness`)."""
     robot = SimRobot(cell)
+    noise = stream(noise_seed, Stream.CAMERA_NOISE)
     return CellDevices(
         SimClock(cell),
         robot,
         SimForceTorqueSensor(cell, stream(noise_seed, Stream.FT_NOISE)),
-        SimRGBDCamera(cell, stream(noise_seed, Stream.CAMERA_NOISE)) if camera else None,
+        SimRGBDCamera(cell, noise, calibration_error=calibration_error) if camera else None,
         SimStepSignal(cell),
         SimGripper(robot),
     )
