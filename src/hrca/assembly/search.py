@@ -72,10 +72,10 @@ class SearchSettings:
 
     mode: str = "admittance"
     force: float = 5.0
-    pitch: float = 0.0005
-    speed: float = 0.004
-    max_radius: float = 0.003
-    max_time: float = 15.0
+    pitch: float = 0.001
+    speed: float = 0.008
+    max_radius: float = 0.007
+    max_time: float = 30.0
     drop: float = 0.0006
     force_limit: float = 30.0
     insert_speed: float = 0.005
@@ -117,7 +117,7 @@ class SearchResult:
         Whether the tip sank into an opening.
     T_base_hole : Pose, optional
         Where the opening was found: the estimate moved across its axis to where the tip
-        sank (None if not found).
+        sank, and along it to where the tip met the surface (None if not found).
     duration : float
         Time the search took [s], until found or given up.
     distance : float
@@ -212,7 +212,8 @@ class HoleSearch:
             if contact is None and force >= 0.8 * s.force:
                 contact = tip[2]  # met the surface: the spiral starts here
             if contact is not None and tip[2] < contact - s.drop:
-                found = self.T_base_hole @ Pose([tip[0], tip[1], 0.0])
+                # The opening is where the tip sank, at the height where it met the surface.
+                found = self.T_base_hole @ Pose([tip[0], tip[1], contact])
                 return self._insert(found, orientation, depth, time, target)
             if time > s.max_time:
                 return self._end(False, None, time, f"no opening within {s.max_time:g} s")
@@ -241,8 +242,8 @@ class HoleSearch:
     def _insert(
         self, found: Pose, orientation, depth: float, time: float, target: np.ndarray
     ) -> SearchResult:
-        """Push down the found opening to `depth` below it, pressing with the set force and,
-        in admittance mode, yielding across the axis to the walls' push."""
+        """Push down the found opening to `depth` below it, in admittance mode yielding across
+        the axis to the walls' push."""
         s = self.settings
         period = self.robot.period
         local = self.local(found.position)
@@ -252,14 +253,14 @@ class HoleSearch:
             state = self.robot.state()
             wrench = self.sensor.read()
             tip = self.local(state.tool.position)
-            if tip[2] <= -depth:
+            if tip[2] <= local[2] - depth:
                 break
             if np.linalg.norm(wrench.force) > s.force_limit:
                 return self._end(False, None, time, f"contact force over {s.force_limit:g} N")
             if descent > depth + 0.01:
                 return self._end(False, None, time, "the bolt did not go down the opening")
             descent += s.insert_speed * period
-            target[2] = min(target[2], local[2]) - s.insert_speed * period
+            target[2] -= s.insert_speed * period
             if s.mode == "admittance":  # the walls' push on the tool, in the hole frame
                 lateral = quat_rotate(
                     self.T_base_hole.inverse().quaternion,
