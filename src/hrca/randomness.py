@@ -36,6 +36,9 @@ class Stream(StrEnum):
     HOLE_CHOICE = "hole_choice"
     #: Person seed: the simulated person's reaction delay and tremor.
     PERSON = "person"
+    #: Trial seed of the miscalibration experiment: the direction of the camera's
+    #: calibration error.
+    CALIBRATION = "calibration"
     #: Seed of the DMP demo: its synthetic demonstration, and the new goals.
     DEMONSTRATION = "demonstration"
     GOALS = "goals"

@@ -86,17 +86,11 @@ def experiment_generalization(
     """The paper's generalisation experiment: one demonstration, random placements and holes."""
     import time
 
-    from hrca.assembly.skill import Skill
-    from hrca.cell.twin.teaching import demonstrate_and_learn
     from hrca.experiments.generalization import generalization_experiment
 
     start = time.monotonic()
     with clean_errors():
-        if skill_path is None:
-            with console.status("teaching the demonstration (KTC, simulated worker)"):
-                skill = demonstrate_and_learn(out)
-        else:
-            skill = Skill.load(skill_path)
+        skill = _skill(skill_path, out)
         with console.status("trials") as status:
 
             def progress(i, row):
@@ -107,6 +101,77 @@ def experiment_generalization(
         f"{results['successes']}/{trials} assembled ({100 * results['success_rate']:.1f} %) in "
         f"{time.monotonic() - start:.0f} s. Written to {out}/results.json and report.md"
     )
+
+
+def _skill(skill_path: Path | None, out: Path):
+    """The skill of `skill_path`, or one taught in the twin first (into `out`)."""
+    from hrca.assembly.skill import Skill
+    from hrca.cell.twin.teaching import demonstrate_and_learn
+
+    if skill_path is not None:
+        return Skill.load(skill_path)
+    with console.status("teaching the demonstration (KTC, simulated worker)"):
+        return demonstrate_and_learn(out)
+
+
+@experiment_app.command("miscalibration")
+def experiment_miscalibration(
+    out: Annotated[Path, typer.Option(help="Folder for the results.")] = Path("out/miscalibration"),
+    trials: Annotated[int, typer.Option(min=1, max=5000, help="Seeds per combination.")] = 20,
+    detector: Annotated[str, typer.Option(help="learned or classical.")] = "classical",
+    skill_path: Annotated[
+        Path | None, typer.Option("--skill", help="Skill file (default: teach one first).")
+    ] = None,
+    workers: Annotated[int, typer.Option(min=1, max=64, help="Processes to run trials in.")] = 1,
+    error: Annotated[
+        list[str] | None,
+        typer.Option(help="A calibration error MM,DEG (repeatable; default: the sweep)."),
+    ] = None,
+    clearance: Annotated[
+        list[float] | None, typer.Option(help="A clearance [mm] (repeatable; default: the sweep).")
+    ] = None,
+    treatment: Annotated[
+        list[str] | None,
+        typer.Option(help="'no search', 'search, admittance' or 'search, stiffness' (repeatable)."),
+    ] = None,
+) -> None:
+    """Insertion with the camera's calibration off and tight holes, with and without the
+    force-guided search."""
+    from hrca.errors import InvalidInputError
+    from hrca.experiments.miscalibration import (
+        CLEARANCES_MM,
+        ERRORS,
+        TREATMENTS,
+        miscalibration_experiment,
+    )
+
+    with clean_errors():
+        try:
+            errors = (
+                tuple(tuple(float(v) for v in e.split(",")) for e in error) if error else ERRORS
+            )
+        except ValueError as failure:
+            raise InvalidInputError(f"--error must be MM,DEG, got {error}") from failure
+        if any(len(e) != 2 for e in errors):
+            raise InvalidInputError(f"--error must be MM,DEG, got {error}")
+        unknown = set(treatment or ()) - set(TREATMENTS)
+        if unknown:
+            raise InvalidInputError(f"--treatment must be one of {list(TREATMENTS)}, got {unknown}")
+        skill = _skill(skill_path, out)
+        with console.status("trials") as status:
+            miscalibration_experiment(
+                skill,
+                trials,
+                out,
+                detector,
+                workers,
+                errors,
+                tuple(clearance) if clearance else CLEARANCES_MM,
+                tuple(treatment) if treatment else tuple(TREATMENTS),
+                lambda done, total: status.update(f"trial {done}/{total}"),
+            )
+    console.print((out / "report.md").read_text(encoding="utf-8"))
+    console.print(f"Written to {out}/results.json and report.md")
 
 
 @experiment_app.command("detection-range")

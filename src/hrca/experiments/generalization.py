@@ -12,8 +12,9 @@ import numpy as np
 
 from hrca.assembly.skill import Skill
 from hrca.cell.twin.assembly import TwinRun, assemble_in_twin
+from hrca.experiments.trials import run_trials
 from hrca.jsonfile import write_json
-from hrca.vision.pipeline import make_detector
+from hrca.vision.pipeline import Detector
 
 #: Seeds of the trials' scenes start here (the demonstration's scene is seed 0).
 FIRST_TRIAL_SEED = 1000
@@ -38,20 +39,8 @@ def trial_record(run: TwinRun) -> dict[str, Any]:
     }
 
 
-_worker: dict[str, Any] = {}
-
-
-def _start_worker(skill_document: dict[str, Any], detector: str) -> None:
-    """Per worker process: the skill and a detector of its own, one torch thread."""
-    import torch
-
-    torch.set_num_threads(1)
-    _worker["skill"] = Skill.from_dict(skill_document)
-    _worker["detector"] = make_detector(detector)
-
-
-def _trial(seed: int) -> dict[str, Any]:
-    return trial_record(assemble_in_twin(_worker["skill"], seed, _worker["detector"]))
+def _trial(skill: Skill, detector: Detector, seed: int) -> dict[str, Any]:
+    return trial_record(assemble_in_twin(skill, seed, detector))
 
 
 def generalization_experiment(
@@ -88,26 +77,10 @@ def generalization_experiment(
     out_dir.mkdir(parents=True, exist_ok=True)
     seeds = range(FIRST_TRIAL_SEED, FIRST_TRIAL_SEED + trials)
     rows: list[dict[str, Any]] = []
-    if workers <= 1:
-        find_holes = make_detector(detector)
-        for i, seed in enumerate(seeds):
-            rows.append(trial_record(assemble_in_twin(skill, seed, find_holes)))
-            if progress is not None:
-                progress(i, rows[-1])
-    else:
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor
-
-        with ProcessPoolExecutor(
-            workers,
-            multiprocessing.get_context("spawn"),
-            initializer=_start_worker,
-            initargs=(skill.to_dict(), detector),
-        ) as pool:
-            for i, row in enumerate(pool.map(_trial, seeds)):
-                rows.append(row)
-                if progress is not None:
-                    progress(i, row)
+    for i, row in enumerate(run_trials(_trial, seeds, skill, detector, workers)):
+        rows.append(row)
+        if progress is not None:
+            progress(i, row)
     successes = sum(row["success"] for row in rows)
     results = {
         "format": "hrca.experiment.generalization",
