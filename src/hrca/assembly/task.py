@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from hrca.assembly.correction import CalibrationLearner
 from hrca.assembly.search import HoleSearch, SearchResult, SearchSettings
 from hrca.assembly.skill import Skill
 from hrca.control.admittance import SafetyLimits
@@ -188,7 +189,7 @@ class TaskOutcome:
     hole : int or None
         The target hole's index.
     T_base_hole : Pose or None
-        The target as localised, base frame.
+        The target as localised (and corrected by the learner), base frame.
     detections : HoleDetections or None
         What the camera found.
     log : list of StepRecord
@@ -205,6 +206,8 @@ class TaskOutcome:
         The tool's pose when the run ended, T_base_tool.
     search : SearchResult or None
         How the search for a missed hole went, where one ran.
+    T_base_hole_seen : Pose or None
+        The target as the camera saw it, before the learner's correction.
     """
 
     success: bool = False
@@ -221,6 +224,7 @@ class TaskOutcome:
     hold_displacement: float | None = None
     final_pose: Pose | None = None
     search: SearchResult | None = None
+    T_base_hole_seen: Pose | None = None
 
 
 class StepFailedError(HrcaError):
@@ -251,6 +255,9 @@ class AssemblyTask:
     observer : TaskObserver, optional
         Hears of every step, control cycle, camera frame and safety stop as it happens
         (default: no one).
+    learner : CalibrationLearner, optional
+        Kept across runs: corrects the holes the camera sees by what earlier searches found,
+        and learns from this run's search (None: the camera is taken as it is).
     """
 
     def __init__(
@@ -264,6 +271,7 @@ class AssemblyTask:
         gripper: Gripper | None = None,
         settings: TaskSettings | None = None,
         observer: TaskObserver | None = None,
+        learner: CalibrationLearner | None = None,
     ) -> None:
         self.robot, self.sensor, self.camera, self.pedal = robot, sensor, camera, pedal
         self.gripper = gripper
@@ -271,6 +279,7 @@ class AssemblyTask:
         self.skill = skill
         self.settings = settings or TaskSettings()
         self.observer = observer or TaskObserver()
+        self.learner = learner
 
     def run(self, hole: int | None = None, rng: np.random.Generator | None = None) -> TaskOutcome:
         """Run the task once, for hole `hole` (None: one of those found, drawn with `rng`).
@@ -342,7 +351,10 @@ class AssemblyTask:
             raise StepFailedError(f"hole {hole} is not visible (found: {sorted(found)})")
         self.observer.frame(frame, detections, hole)
         outcome.hole = hole
-        outcome.T_base_hole = found[hole].T_base_hole
+        outcome.T_base_hole_seen = found[hole].T_base_hole
+        outcome.T_base_hole = outcome.T_base_hole_seen
+        if self.learner is not None:
+            outcome.T_base_hole = self.learner.apply(outcome.T_base_hole_seen)
         self._close(outcome, f"{len(found)} holes found; target hole {hole}")
 
     def _insert(self, outcome: TaskOutcome) -> None:
@@ -407,6 +419,8 @@ class AssemblyTask:
                     f"found no hole: {result.reason}"
                 )
             T_base_hole = result.T_base_hole  # the outcome keeps what the camera saw
+            if self.learner is not None and outcome.T_base_hole_seen is not None:
+                self.learner.observe(outcome.T_base_hole_seen, T_base_hole)
             depth, lateral = _depth_and_lateral(robot.state().tool.position, T_base_hole)
             searched = (
                 f" after a {result.duration:.1f} s search (the hole was "

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from hrca.assembly.correction import CalibrationLearner
 from hrca.assembly.skill import Skill
 from hrca.assembly.task import AssemblyTask, Step, TaskObserver, TaskOutcome, TaskSettings
 from hrca.cell.devices import CellDevices
@@ -59,6 +60,8 @@ class AssemblySession:
         How the task runs.
     events : EventBus, optional
         Where to publish (a new bus by default); subscribe before `run`.
+    learner : CalibrationLearner, optional
+        Corrects the camera by what the searches found, over runs (`AssemblyTask`).
 
     Raises
     ------
@@ -73,6 +76,7 @@ class AssemblySession:
         skill: Skill,
         settings: TaskSettings | None = None,
         events: EventBus | None = None,
+        learner: CalibrationLearner | None = None,
     ) -> None:
         if devices.camera is None or devices.pedal is None:
             raise HrcaError("assembling needs a camera and a pedal; the cell lacks one")
@@ -88,6 +92,7 @@ class AssemblySession:
             devices.gripper,
             settings,
             _Publisher(self.events, devices),
+            learner,
         )
 
     def run(self, hole: int | None = None, rng: np.random.Generator | None = None) -> TaskOutcome:

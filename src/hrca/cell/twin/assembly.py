@@ -10,6 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from hrca.assembly.correction import CalibrationLearner
 from hrca.assembly.skill import Skill
 from hrca.assembly.task import TaskOutcome, TaskSettings
 from hrca.cell.assembly import AssemblySession
@@ -52,20 +53,22 @@ def assemble_in_twin(
     events: EventBus | None = None,
     bar: BarGeometry | None = None,
     calibration_error: Pose | None = None,
+    learner: CalibrationLearner | None = None,
 ) -> TwinRun:
     """Place the bar from `seed` (within `ranges`), run an `AssemblySession` for `hole` (None:
     at random, drawn from the seed) with the simulated worker listening to its steps, and
     score it against the scene's ground truth. The sensor's noise, the camera's noise and the
     hole choice each draw from their own stream of the seed; the session publishes on
     `events` (a new bus by default). `bar` changes the bar's geometry (e.g. its holes'
-    clearance); `calibration_error` puts the camera's extrinsic calibration off."""
+    clearance); `calibration_error` puts the camera's extrinsic calibration off; `learner`
+    corrects it by what searches found, kept across runs."""
     scene = sample_scene(seed, ranges, bar)
     cell = SimCell(scene)
     devices = twin_devices(cell, seed, calibration_error=calibration_error)
     with devices:
         assert isinstance(devices.pedal, SimStepSignal)
         worker = SimulatedWorker(cell, devices.pedal)
-        session = AssemblySession(devices, detector, skill, settings, events)
+        session = AssemblySession(devices, detector, skill, settings, events, learner)
         session.events.subscribe(
             lambda event: worker.on_step(event.step) if isinstance(event, StepChanged) else None
         )
