@@ -69,3 +69,30 @@ def test_a_hole_too_far_is_given_up_on_backed_off_and_held(skill):
     assert_safe_hold(twin, "the search found no hole: no opening within 7 mm of the estimate")
     tip = twin.outcome.final_pose.position
     assert tip[2] > truth.position[2] + 0.01  # backed off the bar, holding
+
+
+def test_after_one_search_the_learner_corrects_the_camera_for_the_next_bar(skill):
+    from hrca.assembly.correction import CalibrationLearner
+
+    learner = CalibrationLearner()
+    error = calibration_error(4000, 2.0, 0.5)
+    settings = TaskSettings(search=SearchSettings())
+    runs = [
+        assemble_in_twin(
+            skill,
+            seed,
+            ClassicalHoleDetector(),
+            settings=settings,
+            bar=TIGHT,
+            calibration_error=error,
+            learner=learner,
+        )
+        for seed in (4000, 4001)
+    ]
+    first, second = (run.outcome for run in runs)
+    assert first.success
+    assert second.success
+    assert first.search is not None
+    assert first.search.found
+    assert second.search is None  # the next bar's hole corrected: no search needed
+    assert runs[1].localization_error < 0.3 * runs[0].localization_error

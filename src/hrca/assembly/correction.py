@@ -55,11 +55,12 @@ class CalibrationLearner:
         Largest turn accepted [rad].
     min_spread : float
         How far the observed holes must spread (RMS) across their main direction for a
-        rotation to be fitted [m]; holes along one line only give the mean offset.
+        rotation to be fitted [m]: less, and the found holes' own errors (a few tenths of a
+        millimetre) would turn it; holes along one line only give the mean offset.
     """
 
     def __init__(
-        self, max_shift: float = 0.01, max_angle: float = np.radians(3.0), min_spread: float = 0.02
+        self, max_shift: float = 0.01, max_angle: float = np.radians(3.0), min_spread: float = 0.05
     ) -> None:
         self.max_shift = positive_float("max_shift", max_shift)
         self.max_angle = positive_float("max_angle", max_angle)

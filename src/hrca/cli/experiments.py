@@ -134,6 +134,9 @@ def experiment_miscalibration(
         list[str] | None,
         typer.Option(help="'no search', 'search, admittance' or 'search, stiffness' (repeatable)."),
     ] = None,
+    learning_runs: Annotated[
+        int, typer.Option(min=0, max=1000, help="Runs of each learning sequence (0: none).")
+    ] = 20,
 ) -> None:
     """Insertion with the camera's calibration off and tight holes, with and without the
     force-guided search."""
@@ -169,6 +172,7 @@ def experiment_miscalibration(
                 tuple(clearance) if clearance else CLEARANCES_MM,
                 tuple(treatment) if treatment else tuple(TREATMENTS),
                 lambda done, total: status.update(f"trial {done}/{total}"),
+                learning_runs,
             )
     console.print((out / "report.md").read_text(encoding="utf-8"))
     console.print(f"Written to {out}/results.json and report.md")

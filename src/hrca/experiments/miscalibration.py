@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from hrca.assembly.correction import CalibrationLearner
 from hrca.assembly.search import SearchSettings
 from hrca.assembly.skill import Skill
 from hrca.assembly.task import TaskSettings
@@ -37,6 +38,10 @@ TREATMENTS: dict[str, SearchSettings | None] = {
 }
 #: Held-out scene seeds start here (the demonstration is scene 0, other experiments 1000 on).
 FIRST_SEED = 3000
+#: Scene seeds of the learning sequences start here.
+FIRST_LEARNING_SEED = 4000
+#: The clearance the learning sequences run at [mm].
+LEARNING_CLEARANCE_MM = 0.2
 
 
 def calibration_error(seed: int, mm: float, deg: float) -> Pose:
@@ -78,6 +83,45 @@ def _trial(skill: Skill, detector: Detector, item: tuple) -> dict[str, Any]:
     }
 
 
+def _learning(skill: Skill, detector: Detector, item: tuple) -> dict[str, Any]:
+    """One sequence of runs with one camera error and one learner across them."""
+    (mm, deg), runs, learn = item
+    learner = CalibrationLearner() if learn else None
+    error = calibration_error(FIRST_LEARNING_SEED, mm, deg)  # one camera for the sequence
+    rows = []
+    for seed in range(FIRST_LEARNING_SEED, FIRST_LEARNING_SEED + runs):
+        run = assemble_in_twin(
+            skill,
+            seed,
+            detector,
+            settings=TaskSettings(search=SearchSettings()),
+            bar=BarGeometry(clearance=1e-3 * LEARNING_CLEARANCE_MM),
+            calibration_error=error,
+            learner=learner,
+        )
+        search = run.outcome.search
+        rows.append(
+            {
+                "seed": seed,
+                "success": run.outcome.success,
+                "localization_error_mm": None
+                if run.localization_error is None
+                else 1e3 * run.localization_error,
+                "search_time_s": None if search is None else search.duration,
+            }
+        )
+    correction = None if learner is None else learner.correction()
+    return {
+        "error_mm": mm,
+        "error_deg": deg,
+        "learner": learn,
+        "runs": rows,
+        "correction_shift_mm": None if correction is None else 1e3 * correction.shift,
+        "correction_deg": None if correction is None else float(np.degrees(correction.angle)),
+        "observations": None if correction is None else correction.observations,
+    }
+
+
 def miscalibration_experiment(
     skill: Skill,
     trials: int,
@@ -88,6 +132,7 @@ def miscalibration_experiment(
     clearances: tuple[float, ...] = CLEARANCES_MM,
     treatments: tuple[str, ...] = tuple(TREATMENTS),
     progress: Callable[[int, int], None] | None = None,
+    learning_runs: int = 20,
 ) -> dict[str, Any]:
     """`trials` seeds for every (error, clearance, treatment); writes DIR/results.json
     (format ``hrca.experiment.miscalibration``) and DIR/report.md.
@@ -108,6 +153,10 @@ def miscalibration_experiment(
         The sweep (defaults: `ERRORS`, `CLEARANCES_MM`, all of `TREATMENTS`).
     progress : callable, optional
         Called with (trials done, trials in all).
+    learning_runs : int
+        Runs of each learning sequence (0: none): for each error but none, the same camera
+        over runs at different placements, with the search, with and without a
+        `CalibrationLearner`.
 
     Returns
     -------
@@ -129,6 +178,12 @@ def miscalibration_experiment(
         rows.append(row)
         if progress is not None:
             progress(i + 1, len(items))
+    sequences = [
+        (error, learning_runs, learn)
+        for error in errors
+        if learning_runs and any(error)
+        for learn in (False, True)
+    ]
     results = {
         "format": "hrca.experiment.miscalibration",
         "version": 1,
@@ -136,6 +191,7 @@ def miscalibration_experiment(
         "trials": trials,
         "summary": summarize(rows),
         "per_trial": rows,
+        "learning": list(run_trials(_learning, sequences, skill, detector, workers)),
     }
     write_json(out_dir / "results.json", results)
     (out_dir / "report.md").write_text(report(results), encoding="utf-8")
@@ -195,4 +251,32 @@ def report(results: dict[str, Any]) -> str:
         lines.append(
             f"| {mm:g} mm, {deg:g}° | {clearance:g} mm | {rates} | {'; '.join(times) or '—'} |"
         )
+    if results.get("learning"):
+        lines += [
+            "",
+            f"Learning over runs: one camera error per sequence, {LEARNING_CLEARANCE_MM:g} mm "
+            f"clearance, placements from seed {FIRST_LEARNING_SEED} on, the search on; with and "
+            "without the CalibrationLearner (localisation error after the correction; searches "
+            "needed):",
+            "",
+            "| error | learner | success | localisation median [mm] (first run, rest) | "
+            "searches | correction |",
+            "|---|---|---:|---:|---:|---|",
+        ]
+        for sequence in results["learning"]:
+            runs = sequence["runs"]
+            errors = [r["localization_error_mm"] for r in runs if r["localization_error_mm"]]
+            searches = sum(r["search_time_s"] is not None for r in runs)
+            correction = (
+                "—"
+                if not sequence["learner"]
+                else f"{sequence['correction_shift_mm']:.2f} mm, {sequence['correction_deg']:.2f}° "
+                f"from {sequence['observations']} searches"
+            )
+            lines.append(
+                f"| {sequence['error_mm']:g} mm, {sequence['error_deg']:g}° | "
+                f"{'yes' if sequence['learner'] else 'no'} | "
+                f"{sum(r['success'] for r in runs)}/{len(runs)} | "
+                f"{errors[0]:.2f}, {np.median(errors[1:]):.2f} | {searches} | {correction} |"
+            )
     return "\n".join(lines) + "\n"
