@@ -39,6 +39,8 @@ class Stream(StrEnum):
     #: Trial seed of the miscalibration experiment: the direction of the camera's
     #: calibration error.
     CALIBRATION = "calibration"
+    #: Trial seed of the moving-bar experiment: how the worker carries the bar.
+    CARRY = "carry"
     #: Seed of the DMP demo: its synthetic demonstration, and the new goals.
     DEMONSTRATION = "demonstration"
     GOALS = "goals"

@@ -46,12 +46,16 @@ class SkillPlan:
         Tool orientations, base frame (w, x, y, z).
     goal : Pose
         Where the tool ends, T_base_tool.
+    in_hole : tuple of numpy.ndarray, optional
+        The same movement in the hole's frame: positions (N, 3) [m] and quaternions (N, 4),
+        T_hole_tool, to carry along with a hole that moves (`pose_at`).
     """
 
     times: NDArray
     positions: NDArray
     quaternions: NDArray
     goal: Pose
+    in_hole: tuple[NDArray, NDArray] | None = None
 
     def __len__(self) -> int:
         return int(self.times.shape[0])
@@ -59,6 +63,13 @@ class SkillPlan:
     def pose(self, index: int) -> Pose:
         """T_base_tool of sample `index`."""
         return Pose.trusted(self.positions[index], self.quaternions[index])
+
+    def pose_at(self, index: int, T_base_hole: Pose) -> Pose:
+        """T_base_tool of sample `index` for the hole at `T_base_hole` (where it is now)."""
+        if self.in_hole is None:
+            raise InvalidInputError("this plan was not made in a hole's frame")
+        positions, quaternions = self.in_hole
+        return T_base_hole @ Pose.trusted(positions[index], quaternions[index])
 
 
 class Skill(JsonDocument):
@@ -195,7 +206,13 @@ class Skill(JsonDocument):
         trajectory = self.dmp.rollout(start, self.T_hole_tool, duration, dt, tau + settle)
         positions = T_base_hole.transform(trajectory.positions)
         quaternions = quat_multiply(T_base_hole.quaternion, trajectory.quaternions)
-        return SkillPlan(trajectory.times, positions, quaternions, self.goal(T_base_hole))
+        return SkillPlan(
+            trajectory.times,
+            positions,
+            quaternions,
+            self.goal(T_base_hole),
+            (trajectory.positions, trajectory.quaternions),
+        )
 
     def to_dict(self) -> dict[str, Any]:
         """The documented JSON form (docs/file-formats.md)."""

@@ -27,6 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hrca.assembly.correction import CalibrationLearner
+from hrca.assembly.goal_tracking import BarLostError, GoalTracker, TrackingSettings
 from hrca.assembly.search import HoleSearch, SearchResult, SearchSettings
 from hrca.assembly.skill import Skill
 from hrca.control.admittance import SafetyLimits
@@ -136,6 +137,9 @@ class TaskSettings:
     search : SearchSettings, optional
         How to search for the hole when the bolt stops on the bar short of the depth (None:
         no search, "not inserted" at once).
+    tracking : TrackingSettings, optional
+        How to follow a bar that moves during the approach (None: the hole is localised once,
+        in LOCALIZE).
     """
 
     pedal_timeout: float = 60.0
@@ -152,6 +156,7 @@ class TaskSettings:
         SafetyLimits().workspace
     )
     search: SearchSettings | None = None
+    tracking: TrackingSettings | None = None
 
 
 @dataclass(frozen=True)
@@ -208,6 +213,8 @@ class TaskOutcome:
         How the search for a missed hole went, where one ran.
     T_base_hole_seen : Pose or None
         The target as the camera saw it, before the learner's correction.
+    tracker : GoalTracker or None
+        How the goal followed the bar, where it did.
     """
 
     success: bool = False
@@ -225,6 +232,7 @@ class TaskOutcome:
     final_pose: Pose | None = None
     search: SearchResult | None = None
     T_base_hole_seen: Pose | None = None
+    tracker: GoalTracker | None = None
 
 
 class StepFailedError(HrcaError):
@@ -374,14 +382,27 @@ class AssemblyTask:
         robot.set_mode(RobotMode.STIFFNESS, np.asarray(s.stiffness))
         self.sensor.tare(20)  # forces below are contact forces (the tool's weight tared)
         times, commanded, measured, wrenches = [], [], [], []
+        tracker = None
+        if s.tracking is not None:
+            tracker = GoalTracker(T_base_hole, robot.state().time, s.tracking)
+            outcome.tracker = tracker
+        next_look = robot.state().time + (s.tracking.interval if s.tracking else 0.0)
         try:
             for k in range(len(plan)):
-                state = robot.command(plan.pose(k))
+                pose = plan.pose(k)
+                if tracker is not None:
+                    now = robot.state().time
+                    if now >= next_look and not tracker.frozen:
+                        next_look = now + s.tracking.interval
+                        tracker.see(self._look_again(outcome, tracker.goal), now)
+                    T_base_hole = tracker.step(robot.period, robot.state().tool)
+                    pose = plan.pose_at(k, T_base_hole)
+                state = robot.command(pose)
                 wrench = self.sensor.read()
-                self.observer.cycle(state, plan.pose(k), wrench)
+                self.observer.cycle(state, pose, wrench)
                 values = wrench.as_array()
                 times.append(state.time)
-                commanded.append(plan.positions[k])
+                commanded.append(pose.position)
                 measured.append(state.tool.position)
                 wrenches.append(values)
                 if not np.all(np.isfinite(values)) or wrench.saturated:
@@ -392,11 +413,14 @@ class AssemblyTask:
                     self.observer.stopped(
                         f"contact force {force:.1f} N above the {s.force_limit:.0f} N limit"
                     )
-                    self._back_off(T_base_hole, plan.pose(k))
+                    self._back_off(T_base_hole, pose)
                     raise StepFailedError(
                         f"contact force {force:.1f} N above the {s.force_limit:.0f} N limit; "
                         f"backed off {1e3 * s.back_off:.0f} mm along the hole's axis"
                     )
+        except BarLostError as error:
+            self.observer.stopped(str(error))
+            raise StepFailedError(str(error)) from error
         except UnreachablePoseError as error:
             raise StepFailedError(f"the goal is out of reach: {error}") from error
         finally:
@@ -404,8 +428,10 @@ class AssemblyTask:
             outcome.commanded = np.array(commanded).reshape(-1, 3)
             outcome.measured = np.array(measured).reshape(-1, 3)
             outcome.wrenches = np.array(wrenches).reshape(-1, 6)
+        if tracker is not None:
+            outcome.T_base_hole = T_base_hole  # where the bar came to rest, as followed
         depth, lateral = _depth_and_lateral(robot.state().tool.position, T_base_hole)
-        last = plan.pose(len(plan) - 1)
+        last = plan.pose_at(len(plan) - 1, T_base_hole)
         searched = ""
         if depth < s.success_depth and s.search is not None:
             search = HoleSearch(robot, self.sensor, T_base_hole, s.search, self.observer.cycle)
@@ -435,6 +461,27 @@ class AssemblyTask:
         self._close(
             outcome, f"inserted {1e3 * depth:.1f} mm, {1e3 * lateral:.2f} mm off axis{searched}"
         )
+
+    def _look_again(self, outcome: TaskOutcome, near: Pose) -> Pose | None:
+        """The target hole in a new frame (corrected by the learner, as the first): the one
+        of its index where the holes are numbered, else the one nearest `near`; None if the
+        camera finds none."""
+        frame = self.camera.capture()
+        detections = self.detector(frame)
+        holes = [
+            h
+            for h in detections.holes
+            if h.confidence >= self.settings.min_confidence and h.T_base_hole is not None
+        ]
+        self.observer.frame(frame, detections, outcome.hole)
+        if not holes:
+            return None
+        numbered = detections.by_index() if detections.numbered else {}
+        hole = numbered.get(outcome.hole) or min(
+            holes, key=lambda h: h.T_base_hole.distance(near)[0]
+        )
+        seen = hole.T_base_hole
+        return seen if self.learner is None else self.learner.apply(seen)
 
     def _hold(self, outcome: TaskOutcome) -> None:
         robot = self.robot

@@ -178,6 +178,35 @@ def experiment_miscalibration(
     console.print(f"Written to {out}/results.json and report.md")
 
 
+@experiment_app.command("moving-bar")
+def experiment_moving_bar(
+    out: Annotated[Path, typer.Option(help="Folder for the results.")] = Path("out/moving_bar"),
+    trials: Annotated[int, typer.Option(min=1, max=5000, help="Carried bars.")] = 20,
+    detector: Annotated[str, typer.Option(help="learned or classical.")] = "classical",
+    skill_path: Annotated[
+        Path | None, typer.Option("--skill", help="Skill file (default: teach one first).")
+    ] = None,
+    workers: Annotated[int, typer.Option(min=1, max=64, help="Processes to run trials in.")] = 1,
+) -> None:
+    """A bar carried 2–5 cm and turned up to 15° while the robot approaches: the goal follows
+    the hole (and, for comparison, the hole seen once)."""
+    from hrca.experiments.moving_bar import moving_bar_experiment
+
+    with clean_errors():
+        skill = _skill(skill_path, out)
+        with console.status("trials") as status:
+            moving_bar_experiment(
+                skill,
+                trials,
+                out,
+                detector,
+                workers,
+                lambda done, total: status.update(f"trial {done}/{total}"),
+            )
+    console.print((out / "report.md").read_text(encoding="utf-8"))
+    console.print(f"Written to {out}/results.json and report.md")
+
+
 @experiment_app.command("detection-range")
 def experiment_detection_range(
     out: Annotated[Path, typer.Option(help="Folder for the results.")] = Path(

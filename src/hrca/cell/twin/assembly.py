@@ -5,6 +5,7 @@ camera and the chosen detector in the loop, and the ground truth to score the ru
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -18,6 +19,7 @@ from hrca.cell.events import EventBus, StepChanged
 from hrca.cell.twin.devices import twin_devices
 from hrca.geometry import Pose, quat_rotate
 from hrca.randomness import Stream, stream
+from hrca.sim.carry import hole_poses_now
 from hrca.sim.cell import SimCell
 from hrca.sim.pedal import SimStepSignal
 from hrca.sim.scene import BarGeometry, PlacementRanges, sample_scene
@@ -42,6 +44,16 @@ class TwinRun:
     bolt_in_hole: NDArray | None
     bolt_released: bool
 
+    @property
+    def in_true_hole(self) -> bool:
+        """Whether the bolt ended, let go, in the true target hole: its tip 10 mm or more
+        below the opening and within 1 mm of the axis (what the task cannot see for itself:
+        a bolt pushed down where no bar is any more also reaches its depth)."""
+        if self.bolt_in_hole is None or not self.bolt_released:
+            return False
+        tip = self.bolt_in_hole
+        return bool(tip[2] <= -0.010 and np.hypot(tip[0], tip[1]) <= 0.001)
+
 
 def assemble_in_twin(
     skill: Skill,
@@ -54,6 +66,7 @@ def assemble_in_twin(
     bar: BarGeometry | None = None,
     calibration_error: Pose | None = None,
     learner: CalibrationLearner | None = None,
+    scenario: Callable[[SimCell, EventBus], None] | None = None,
 ) -> TwinRun:
     """Place the bar from `seed` (within `ranges`), run an `AssemblySession` for `hole` (None:
     at random, drawn from the seed) with the simulated worker listening to its steps, and
@@ -61,7 +74,9 @@ def assemble_in_twin(
     hole choice each draw from their own stream of the seed; the session publishes on
     `events` (a new bus by default). `bar` changes the bar's geometry (e.g. its holes'
     clearance); `calibration_error` puts the camera's extrinsic calibration off; `learner`
-    corrects it by what searches found, kept across runs."""
+    corrects it by what searches found, kept across runs; `scenario(cell, events)` sets up
+    whatever else happens in the cell during the run (e.g. a worker carrying the bar), before
+    it starts. The score is against where the bar is at the end."""
     scene = sample_scene(seed, ranges, bar)
     cell = SimCell(scene)
     devices = twin_devices(cell, seed, calibration_error=calibration_error)
@@ -72,14 +87,17 @@ def assemble_in_twin(
         session.events.subscribe(
             lambda event: worker.on_step(event.step) if isinstance(event, StepChanged) else None
         )
+        if scenario is not None:
+            scenario(cell, session.events)
         outcome = session.run(hole, stream(seed, Stream.HOLE_CHOICE))
         bolt_tip, released = cell.bolt_pose().position, not cell.bolt_held
+        holes = hole_poses_now(cell)
     yaw = float(
         np.degrees(2.0 * np.arctan2(scene.T_base_bar.quaternion[3], scene.T_base_bar.quaternion[0]))
     )
     localization = final = approach = bolt = None
     if outcome.hole is not None and outcome.T_base_hole is not None:
-        truth = scene.hole_poses()[outcome.hole]
+        truth = holes[outcome.hole]
         bolt = truth.inverse().transform(bolt_tip)
         localization = float(np.linalg.norm(outcome.T_base_hole.position - truth.position))
         if outcome.measured.shape[0] > 1:
