@@ -135,8 +135,9 @@ class TaskSettings:
         The box the whole planned movement must stay in, lower and upper corner, base frame
         [m]: where the arm reaches with the bolt pointing down.
     search : SearchSettings, optional
-        How to search for the hole when the bolt stops on the bar short of the depth (None:
-        no search, "not inserted" at once).
+        How to search for the hole when the bolt stops on the bar short of the depth (default:
+        `SearchSettings()`, in position mode on the F/T sensor; None: no search, "not
+        inserted" at once).
     tracking : TrackingSettings, optional
         How to follow a bar that moves during the approach (None: the hole is localised once,
         in LOCALIZE).
@@ -155,7 +156,7 @@ class TaskSettings:
     workspace: tuple[tuple[float, float, float], tuple[float, float, float]] = (
         SafetyLimits().workspace
     )
-    search: SearchSettings | None = None
+    search: SearchSettings | None = field(default_factory=SearchSettings)
     tracking: TrackingSettings | None = None
 
 
