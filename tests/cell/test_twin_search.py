@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from test_twin_assembly import FakeDetector, assert_safe_hold
 
+from hrca.assembly.run_folder import run_document
 from hrca.assembly.search import SearchSettings
 from hrca.assembly.task import TaskSettings
 from hrca.cell.events import CycleSample, EventBus
@@ -59,6 +60,11 @@ def test_the_search_finds_the_hole_within_the_safety_limits(skill, mode):
     assert speed.max() < SafetyLimits().speed
     forces = np.vstack([c.wrench.force for c in cycles if c.wrench is not None])
     assert np.linalg.norm(forces, axis=1).max() < 40.0
+    # The run folder records the search and the hole as the camera saw it.
+    document = run_document(out)
+    assert document["search"]["found"]
+    np.testing.assert_allclose(document["search"]["distance_m"], out.search.distance, atol=1e-12)
+    assert document["T_base_hole_seen"] == out.T_base_hole_seen.to_dict()
 
 
 def test_a_hole_too_far_is_given_up_on_backed_off_and_held(skill):

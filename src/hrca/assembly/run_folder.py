@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from hrca.assembly.search import SearchResult
 from hrca.assembly.task import TaskOutcome
 from hrca.geometry import Pose
 from hrca.jsonfile import write_json
@@ -18,6 +19,16 @@ RUN_FORMAT = "hrca.assembly.run"
 
 def _pose(pose: Pose | None) -> dict[str, list[float]] | None:
     return None if pose is None else pose.to_dict()
+
+
+def _search(result: SearchResult) -> dict[str, Any]:
+    return {
+        "found": result.found,
+        "T_base_hole": _pose(result.T_base_hole),
+        "duration_s": result.duration,
+        "distance_m": result.distance,
+        "reason": result.reason,
+    }
 
 
 def run_document(outcome: TaskOutcome, extra: dict[str, Any] | None = None) -> dict[str, Any]:
@@ -32,14 +43,17 @@ def run_document(outcome: TaskOutcome, extra: dict[str, Any] | None = None) -> d
     """
     detections = outcome.detections
     holes = [] if detections is None else detections.holes
+    search = outcome.search
     return {
         "format": RUN_FORMAT,
-        "version": 1,
+        "version": 2,
         "success": outcome.success,
         "step": outcome.step.value,
         "message": outcome.message,
         "hole": outcome.hole,
         "T_base_hole": _pose(outcome.T_base_hole),
+        "T_base_hole_seen": _pose(outcome.T_base_hole_seen),
+        "search": None if search is None else _search(search),
         "final_tool_pose": _pose(outcome.final_pose),
         "hold_displacement_m": outcome.hold_displacement,
         "steps": [
