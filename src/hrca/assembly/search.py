@@ -133,6 +133,10 @@ class SearchResult:
     reason: str
 
 
+#: Why a search ends on a reading that cannot be trusted.
+BROKEN = "the F/T reading is broken (NaN or saturated)"
+
+
 def spiral_offset(travelled: float, pitch: float) -> np.ndarray:
     """The spiral's point (2,) [m] after `travelled` [m] along it: r = pitch · θ / 2π, the arc
     length s ≈ pitch · θ² / 4π (exact enough past the first turn)."""
@@ -207,6 +211,8 @@ class HoleSearch:
             wrench = self.sensor.read()
             force = self.axial_force(state, wrench)
             tip = self.local(state.tool.position)
+            if wrench.broken:
+                return self._end(False, None, time, BROKEN)
             if np.linalg.norm(wrench.force) > s.force_limit:
                 return self._end(False, None, time, f"contact force over {s.force_limit:g} N")
             if contact is None and force >= 0.8 * s.force:
@@ -255,6 +261,8 @@ class HoleSearch:
             tip = self.local(state.tool.position)
             if tip[2] <= local[2] - depth:
                 break
+            if wrench.broken:
+                return self._end(False, None, time, BROKEN)
             if np.linalg.norm(wrench.force) > s.force_limit:
                 return self._end(False, None, time, f"contact force over {s.force_limit:g} N")
             if descent > depth + 0.01:

@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 
 from hrca.assembly.correction import CalibrationLearner
 from hrca.assembly.goal_tracking import BarLostError, GoalTracker, TrackingSettings
-from hrca.assembly.search import HoleSearch, SearchResult, SearchSettings
+from hrca.assembly.search import BROKEN, HoleSearch, SearchResult, SearchSettings
 from hrca.assembly.skill import Skill
 from hrca.control.admittance import SafetyLimits
 from hrca.control.motion import straight_line
@@ -406,9 +406,9 @@ class AssemblyTask:
                 commanded.append(pose.position)
                 measured.append(state.tool.position)
                 wrenches.append(values)
-                if not np.all(np.isfinite(values)) or wrench.saturated:
-                    self.observer.stopped("the F/T reading is broken (NaN or saturated)")
-                    raise StepFailedError("the F/T reading is broken (NaN or saturated)")
+                if wrench.broken:
+                    self.observer.stopped(BROKEN)
+                    raise StepFailedError(BROKEN)
                 force = float(np.linalg.norm(values[:3]))
                 if force > s.force_limit:
                     self.observer.stopped(

@@ -26,6 +26,11 @@ class Wrench:
         """(6,) [fx, fy, fz, tx, ty, tz]."""
         return np.concatenate((self.force, self.torque))
 
+    @property
+    def broken(self) -> bool:
+        """Whether the reading cannot be trusted: not finite, or at the sensor's range."""
+        return self.saturated or not bool(np.all(np.isfinite(self.as_array())))
+
 
 class ForceTorqueSensor(Device):
     """A wrist force/torque sensor."""
