@@ -79,11 +79,17 @@ def test_learn_then_assemble_in_the_twin(tmp_path):
             "classical",
             "--out",
             str(tmp_path / "run"),
+            "--correction",
+            str(tmp_path / "correction.json"),
         ],
     )
     assert result.exit_code == 0, result.output
+    # The camera is right: no search, so the correction file says there is none yet.
+    assert "Camera correction: none" in result.output
+    assert json.loads((tmp_path / "correction.json").read_text())["observations"] == []
     run = json.loads((tmp_path / "run" / "run.json").read_text())
     assert run["success"]
+    assert run["search"] is None
     assert run["hole"] == 1
     assert [s["step"] for s in run["steps"]] == [
         "wait_for_bar",
@@ -294,3 +300,24 @@ def test_warnings_are_console_lines_while_the_command_runs(tmp_path, write_demon
     )
     assert second.startswith("Learned from")
     assert logging.getLogger().handlers == handlers  # removed when the command ended
+
+
+def test_the_camera_correction_is_shown_and_reset(tmp_path):
+    from hrca.assembly.correction import CalibrationLearner
+    from hrca.geometry import Pose
+
+    path = tmp_path / "correction.json"
+    learner = CalibrationLearner()
+    learner.observe(Pose([0.5, 0.0, 0.1]), Pose([0.5015, 0.0, 0.1]))  # found 1.5 mm along x
+    learner.save(path)
+    shown = runner.invoke(app, ["correction", str(path)])
+    assert shown.exit_code == 0, shown.output
+    assert "1.50 mm, 0.00° from 1 holes found by search" in shown.output
+    reset = runner.invoke(app, ["correction", str(path), "--reset"])
+    assert reset.exit_code == 0, reset.output
+    assert "none (the camera is taken as it is)" in reset.output
+    assert CalibrationLearner.load(path).correction().observations == 0
+    path.write_text('{"format": "hrca.camera_correction", "version": 1}')
+    broken = runner.invoke(app, ["correction", str(path)])
+    assert broken.exit_code == 1
+    assert "missing field 'max_shift_m'" in broken.output

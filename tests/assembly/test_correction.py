@@ -1,9 +1,12 @@
 """The calibration learner: from found against seen holes, the camera's error back."""
 
+import json
+
 import numpy as np
 import pytest
 
 from hrca.assembly.correction import CalibrationLearner
+from hrca.errors import FileFormatError
 from hrca.geometry import Pose, quat_angle, quat_exp
 
 #: A calibration that is off: 1.5 mm and 0.4° (as seen at the holes, base frame).
@@ -71,3 +74,24 @@ def test_bad_bounds_are_refused(name):
 
     with pytest.raises(InvalidInputError, match=name):
         CalibrationLearner(**{name: -1.0})
+
+
+def test_a_saved_learner_loads_with_the_same_correction(tmp_path):
+    learner = learner_of(holes_on_the_table(np.random.default_rng(4), 5))
+    learner.save(tmp_path / "correction.json")
+    loaded = CalibrationLearner.load(tmp_path / "correction.json")
+    a, b = learner.correction(), loaded.correction()
+    assert b.observations == a.observations == 5
+    # Refitted from the stored centres along the same path: equal within round-off.
+    np.testing.assert_allclose(b.transform.position, a.transform.position, atol=1e-12)
+    np.testing.assert_allclose(b.transform.quaternion, a.transform.quaternion, atol=1e-12)
+    assert (loaded.max_shift, loaded.max_angle) == (learner.max_shift, learner.max_angle)
+
+
+def test_a_bad_correction_file_is_refused_naming_the_field(tmp_path):
+    document = learner_of(holes_on_the_table(np.random.default_rng(4), 2)).to_dict()
+    document["observations"][1]["found_m"] = [0.5, float("nan"), 0.1]
+    path = tmp_path / "correction.json"
+    path.write_text(json.dumps(document))
+    with pytest.raises(FileFormatError, match=r"observations\[1\]\.found_m"):
+        CalibrationLearner.load(path)

@@ -14,12 +14,14 @@ All positions in the robot base frame [m].
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from hrca.geometry import Pose, quat_angle
-from hrca.validation import positive_float
+from hrca.jsonfile import JsonDocument
+from hrca.validation import finite_array, positive_float
 
 
 @dataclass(frozen=True)
@@ -44,8 +46,10 @@ class Correction:
     angle: float
 
 
-class CalibrationLearner:
-    """Learns a correction of the camera's calibration from the holes the search found.
+class CalibrationLearner(JsonDocument):
+    """Learns a correction of the camera's calibration from the holes the search found; kept
+    between runs as a JSON document (format ``hrca.camera_correction``: the settings and
+    every observation, so that a reader can refit it; docs/file-formats.md).
 
     Parameters
     ----------
@@ -67,6 +71,38 @@ class CalibrationLearner:
         self.min_spread = positive_float("min_spread", min_spread)
         self._seen: list[NDArray] = []
         self._found: list[NDArray] = []
+
+    FORMAT = "hrca.camera_correction"
+
+    def to_dict(self) -> dict[str, Any]:
+        """The documented JSON form: settings, and the seen and found hole centres [m]."""
+        return {
+            "format": self.FORMAT,
+            "version": self.VERSION,
+            "max_shift_m": self.max_shift,
+            "max_angle_rad": self.max_angle,
+            "min_spread_m": self.min_spread,
+            "observations": [
+                {"seen_m": seen.tolist(), "found_m": found.tolist()}
+                for seen, found in zip(self._seen, self._found, strict=True)
+            ],
+        }
+
+    @classmethod
+    def from_dict(cls, document: dict[str, Any]) -> CalibrationLearner:
+        """Inverse of `to_dict`.
+
+        Raises
+        ------
+        InvalidInputError, KeyError
+            On a bad setting or observation (not three finite coordinates).
+        """
+        learner = cls(document["max_shift_m"], document["max_angle_rad"], document["min_spread_m"])
+        for k, observation in enumerate(document["observations"]):
+            seen = finite_array(f"observations[{k}].seen_m", observation["seen_m"], (3,))
+            found = finite_array(f"observations[{k}].found_m", observation["found_m"], (3,))
+            learner.observe(Pose(seen), Pose(found))
+        return learner
 
     def reset(self) -> None:
         """Forget every observation: the camera's calibration is taken as it is again."""

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hrca.assembly.correction import CalibrationLearner
 from hrca.assembly.skill import Skill
 from hrca.assembly.task import TaskOutcome, TaskSettings
 from hrca.cell.assembly import AssemblySession
@@ -77,9 +78,11 @@ def assemble_on_cell(
     settings: TaskSettings | None = None,
     events: EventBus | None = None,
     clock: Clock | None = None,
+    learner: CalibrationLearner | None = None,
 ) -> TaskOutcome:
     """One assembly on the cell of `config` (`AssemblySession`): pedal, localise, insert,
-    hold, release; the target `hole`, or one of those found (None).
+    hold, release; the target `hole`, or one of those found (None); `learner` corrects the
+    camera by what earlier searches found, and learns from this run's.
 
     Raises
     ------
@@ -87,6 +90,6 @@ def assemble_on_cell(
         If the cell lacks a camera or a pedal, or a device cannot be connected.
     """
     devices = build_devices(config, clock)
-    session = AssemblySession(devices, detector, skill, settings, events)
+    session = AssemblySession(devices, detector, skill, settings, events, learner)
     with devices:
         return session.run(hole, np.random.default_rng())

@@ -1,11 +1,12 @@
 """The commands that run the collaborative task, in the twin or on the real cell: demo,
-teach, learn, assemble, check, detect."""
+teach, learn, assemble, correction, check, detect."""
 
 from __future__ import annotations
 
 from pathlib import Path
 from typing import Annotated
 
+import math
 import typer
 from rich.table import Table
 from rich.text import Text
@@ -102,8 +103,16 @@ def assemble(
     seed: Annotated[int, typer.Option(min=0, help="Scene seed (bar placement) in the twin.")] = 1,
     detector: Annotated[str, typer.Option(help="learned or classical.")] = "learned",
     out: Annotated[Path, typer.Option(help="Run folder.")] = Path("out/assembly"),
+    correction: Annotated[
+        Path | None,
+        typer.Option(
+            help="Camera correction file: read (if there is one), used, updated by the run's "
+            "search and written back (`hrca correction FILE` shows or resets it)."
+        ),
+    ] = None,
 ) -> None:
     """One assembly: pedal, localise, insert, hold, release."""
+    from hrca.assembly.correction import CalibrationLearner
     from hrca.assembly.run_folder import write_run
     from hrca.assembly.skill import Skill
     from hrca.cell.twin.assembly import assemble_in_twin
@@ -118,6 +127,11 @@ def assemble(
             raise HrcaError(f"hole must be 0, 1, 2 or random, got {hole!r}")
         skill = Skill.load(skill_path)
         target = None if hole == "random" else int(hole)
+        learner = None
+        if correction is not None:
+            learner = (
+                CalibrationLearner.load(correction) if correction.exists() else CalibrationLearner()
+            )
         find_holes = make_detector(detector)
         if backend == "melfa":
             from hrca.cell.config import load_cell_config
@@ -129,20 +143,58 @@ def assemble(
             events = EventBus()
             events.subscribe(print_event)
             outcome = assemble_on_cell(
-                load_cell_config(config), skill, find_holes, target, events=events
+                load_cell_config(config), skill, find_holes, target, events=events, learner=learner
             )
+            _keep_correction(correction, learner)
             write_run(out, outcome, {"cell": str(config)})
             console.print(f"{outcome.message}. Run folder: {out}")
             if not outcome.success:
                 raise typer.Exit(1)
             return
         with console.status("assembling"):
-            run = assemble_in_twin(skill, seed, find_holes, target)
+            run = assemble_in_twin(skill, seed, find_holes, target, learner=learner)
+        _keep_correction(correction, learner)
         write_run(out, run.outcome, {"scene_seed": seed})
     console.print(twin_table("Assembly in the twin", [run]))
     console.print(f"Run folder: {out}")
     if not run.outcome.success:
         raise typer.Exit(1)
+
+
+def _keep_correction(path: Path | None, learner) -> None:
+    """Write the learner back to `path` and say what it corrects now."""
+    if path is None:
+        return
+    learner.save(path)
+    console.print(f"Camera correction: {_describe(learner.correction())} → {path}")
+
+
+def _describe(correction) -> str:
+    if correction.observations == 0:
+        return "none (the camera is taken as it is)"
+    return (
+        f"{1e3 * correction.shift:.2f} mm, {math.degrees(correction.angle):.2f}° from "
+        f"{correction.observations} holes found by search"
+    )
+
+
+@app.command(name="correction")
+def show_correction(
+    path: Annotated[Path, typer.Argument(help="Camera correction file (JSON).")],
+    reset: Annotated[
+        bool, typer.Option(help="Forget every observation (after a new calibration).")
+    ] = False,
+) -> None:
+    """Show the camera correction the searches have taught (`hrca assemble --correction`),
+    or reset it."""
+    from hrca.assembly.correction import CalibrationLearner
+
+    with clean_errors():
+        learner = CalibrationLearner.load(path)
+        if reset:
+            learner.reset()
+            learner.save(path)
+        console.print(f"{path}: {_describe(learner.correction())}")
 
 
 def _teach_on_cell(config_path: Path, out: Path) -> None:
