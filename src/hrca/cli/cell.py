@@ -3,10 +3,10 @@ teach, learn, assemble, correction, check, detect."""
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Annotated
 
-import math
 import typer
 from rich.table import Table
 from rich.text import Text
