@@ -115,14 +115,22 @@ class TaskSettings:
     stiffness : tuple of float, (6,)
         The insertion's Cartesian stiffness, tool frame [N/m ×3, N·m/rad ×3].
     force_limit : float
-        A contact force (change since the start of the insertion) above it aborts the
-        insertion [N].
+        A quasi-static contact force (its magnitude since the start of the insertion, averaged
+        over `force_window`) above it aborts the insertion [N].
+    force_window : float
+        The averaging time of `force_limit` [s]: the spike of an impact (a bolt's collar
+        meeting the bar at approach speed) lasts a few cycles; a squeeze lasts.
+    impact_limit : float
+        A single reading above it aborts the insertion [N] (transient contact; ISO/TS 15066
+        allows transients twice the quasi-static limit).
     back_off : float
         How far the tool then backs off along the hole's axis [m].
     success_depth : float
         How far below the opening the bolt's tip must end [m].
     success_lateral : float
-        How far off the hole's axis the tip may end [m].
+        How far off the hole's axis (as localised, or as found by the search) the tip may end
+        [m]: a tip that reached the depth this close can only be in the hole, since a bolt
+        beside the bar is more than half its width off.
     duration : float or None
         The skill's duration [s] (None: the demonstration's).
     settle : float
@@ -146,9 +154,11 @@ class TaskSettings:
     pedal_timeout: float = 60.0
     stiffness: tuple[float, ...] = (600.0, 600.0, 800.0, 20.0, 20.0, 20.0)
     force_limit: float = 40.0
+    force_window: float = 0.02
+    impact_limit: float = 80.0
     back_off: float = 0.02
     success_depth: float = 0.010
-    success_lateral: float = 0.0015
+    success_lateral: float = 0.003
     duration: float | None = None
     settle: float = 0.5
     min_confidence: float = 0.2
@@ -364,7 +374,8 @@ class AssemblyTask:
         outcome.T_base_hole = outcome.T_base_hole_seen
         if self.learner is not None:
             outcome.T_base_hole = self.learner.apply(outcome.T_base_hole_seen)
-        self._close(outcome, f"{len(found)} holes found; target hole {hole}")
+        guess = "" if detections.numbered else " (the holes could not be numbered: a guess)"
+        self._close(outcome, f"{len(found)} holes found; target hole {hole}{guess}")
 
     def _insert(self, outcome: TaskOutcome) -> None:
         s, robot = self.settings, self.robot
@@ -383,6 +394,8 @@ class AssemblyTask:
         robot.set_mode(RobotMode.STIFFNESS, np.asarray(s.stiffness))
         self.sensor.tare(20)  # forces below are contact forces (the tool's weight tared)
         times, commanded, measured, wrenches = [], [], [], []
+        forces: list[float] = []
+        window = max(1, round(s.force_window / robot.period))
         tracker = None
         if s.tracking is not None:
             tracker = GoalTracker(T_base_hole, robot.state().time, s.tracking)
@@ -409,15 +422,13 @@ class AssemblyTask:
                 if wrench.broken:
                     self.observer.stopped(BROKEN)
                     raise StepFailedError(BROKEN)
-                force = float(np.linalg.norm(values[:3]))
-                if force > s.force_limit:
-                    self.observer.stopped(
-                        f"contact force {force:.1f} N above the {s.force_limit:.0f} N limit"
-                    )
+                forces.append(float(np.linalg.norm(values[:3])))
+                over = force_over_limit(forces[-window:], s)
+                if over:
+                    self.observer.stopped(over)
                     self._back_off(T_base_hole, pose)
                     raise StepFailedError(
-                        f"contact force {force:.1f} N above the {s.force_limit:.0f} N limit; "
-                        f"backed off {1e3 * s.back_off:.0f} mm along the hole's axis"
+                        f"{over}; backed off {1e3 * s.back_off:.0f} mm along the hole's axis"
                     )
         except BarLostError as error:
             self.observer.stopped(str(error))
@@ -560,6 +571,23 @@ class AssemblyTask:
     def _close(self, outcome: TaskOutcome, message: str) -> None:
         last = outcome.log[-1]
         outcome.log[-1] = StepRecord(last.step, last.start, self.robot.state().time, message)
+
+
+def force_over_limit(forces: list[float], settings: TaskSettings) -> str | None:
+    """Why the contact forces of the last `force_window` [N, newest last] abort the
+    insertion, or None: their mean over the quasi-static limit, or the newest over the
+    impact limit."""
+    mean = sum(forces) / len(forces)
+    if forces[-1] > settings.impact_limit:
+        return (
+            f"contact force {forces[-1]:.1f} N above the {settings.impact_limit:.0f} N impact limit"
+        )
+    if mean > settings.force_limit:
+        return (
+            f"contact force {mean:.1f} N (mean over {1e3 * settings.force_window:.0f} ms) above "
+            f"the {settings.force_limit:.0f} N limit"
+        )
+    return None
 
 
 def _depth_and_lateral(tip: NDArray, T_base_hole: Pose) -> tuple[float, float]:

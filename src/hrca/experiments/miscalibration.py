@@ -71,7 +71,8 @@ def _trial(skill: Skill, detector: Detector, item: tuple) -> dict[str, Any]:
         "error_deg": deg,
         "clearance_mm": clearance,
         "treatment": treatment,
-        "success": run.outcome.success,
+        "success": run.outcome.success and run.in_true_hole,
+        "reported_success": run.outcome.success,
         "message": run.outcome.message,
         "localization_error_mm": None
         if run.localization_error is None
@@ -103,7 +104,7 @@ def _learning(skill: Skill, detector: Detector, item: tuple) -> dict[str, Any]:
         rows.append(
             {
                 "seed": seed,
-                "success": run.outcome.success,
+                "success": run.outcome.success and run.in_true_hole,
                 "localization_error_mm": None
                 if run.localization_error is None
                 else 1e3 * run.localization_error,
@@ -234,8 +235,9 @@ def report(results: dict[str, Any]) -> str:
         "",
         f"{results['trials']} held-out scenes per cell (seeds {FIRST_SEED} on), the "
         f"{results['detector']} detector in the loop; the calibration error's direction drawn "
-        "per seed, the same for every treatment and clearance. Success: inserted, held and "
-        "released. Search time: median / p95 [s] of the searches that found the hole.",
+        "per seed, the same for every treatment and clearance. Success: the task reports the "
+        "bolt inserted, held and released, and it is in the true hole. Search time: median / "
+        "p95 [s] of the searches that found the hole.",
         "",
         "| error | clearance | " + " | ".join(treatments) + " | search time |",
         "|---|---:|" + "---:|" * len(treatments) + "---:|",

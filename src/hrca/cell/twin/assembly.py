@@ -30,7 +30,8 @@ from hrca.vision.pipeline import Detector
 @dataclass(frozen=True)
 class TwinRun:
     """A run in the twin and its score: the outcome, the scene's seed, the bar's yaw [deg],
-    the localisation error of the target hole [m] and the tip's distance from the
+    the localisation error of the target hole [m] (the true hole nearest where the holes
+    could not be numbered and the target was drawn among them) and the tip's distance from the
     demonstrated end pose at the true hole [m] after the insertion (None where the run did
     not get that far), the angle [deg] between the final approach and the hole's axis, and
     where the bolt's tip ended (in the true hole's frame [m]) and whether it was let go."""
@@ -98,6 +99,10 @@ def assemble_in_twin(
     localization = final = approach = bolt = None
     if outcome.hole is not None and outcome.T_base_hole is not None:
         truth = holes[outcome.hole]
+        if outcome.detections is not None and not outcome.detections.numbered:
+            # A target drawn among holes that could not be numbered: its number is the
+            # detector's guess; the hole it aimed at is the true one nearest.
+            truth = min(holes, key=lambda h: h.distance(outcome.T_base_hole)[0])
         bolt = truth.inverse().transform(bolt_tip)
         localization = float(np.linalg.norm(outcome.T_base_hole.position - truth.position))
         if outcome.measured.shape[0] > 1:
