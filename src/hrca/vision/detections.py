@@ -1,6 +1,8 @@
 """What hole localisation takes and gives: its settings (`LocalizeSettings`), what it may
 assume of the bar (`BarPrior`), and its results: one `HoleEstimate` per hole found, one
-`HoleNotFound` per mask that gave none, and `HoleDetections`, the holes of a frame.
+`HoleNotFound` per mask that gave none, the joint fit of a bar's holes to its geometry
+(`BarFit`, one `FittedHole` per hole, from `hrca.vision.bar_fit`), and `HoleDetections`, the
+holes of a frame.
 
 Frames: the camera frame is the optical frame (x right, y down, z forward); a hole frame has
 its origin at the centre of the opening on the top face, z along the hole axis out of the
@@ -43,6 +45,13 @@ class LocalizeSettings:
     residual_scale_px : float
         Rim rms residual [px] at which the confidence falls to exp(-1/2) of the plane's
         inlier fraction.
+    bar_radius_tolerance : float
+        Joint fit (`hrca.vision.bar_fit`): a hole whose fitted radius is off the bar's by more
+        [m] is an outlier; its weight in the fit is its confidence times
+        exp(-½ (radius error / this)²).
+    bar_distance_tolerance : float
+        Joint fit: the most a hole's centre may lie off the bar's model [m]; farther, it is an
+        outlier, or the holes are inconsistent where that hole cannot be singled out.
 
     Raises
     ------
@@ -60,6 +69,8 @@ class LocalizeSettings:
     max_radius: float = 0.008
     min_opening_depth: float = 0.001
     residual_scale_px: float = 1.0
+    bar_radius_tolerance: float = 0.0005
+    bar_distance_tolerance: float = 0.001
 
     def __post_init__(self) -> None:
         checks = {
@@ -73,6 +84,8 @@ class LocalizeSettings:
             "max_radius": self.max_radius > self.min_radius,
             "min_opening_depth": self.min_opening_depth >= 0.0,
             "residual_scale_px": self.residual_scale_px > 0.0,
+            "bar_radius_tolerance": self.bar_radius_tolerance > 0.0,
+            "bar_distance_tolerance": self.bar_distance_tolerance > 0.0,
         }
         for name, ok in checks.items():
             if not ok:
@@ -83,7 +96,11 @@ class LocalizeSettings:
 
 @dataclass(frozen=True)
 class BarPrior:
-    """What numbering the holes may assume about the bar (`hrca.vision.localize.number_holes`).
+    """What numbering and fitting the holes may assume about the bar: its geometry, from the
+    part's drawing (`hrca.vision.localize.number_holes`, `hrca.vision.bar_fit`).
+
+    The holes lie on the bar's centre line, `hole_spacing` apart, symmetric about the bar's
+    centre.
 
     Parameters
     ----------
@@ -94,22 +111,31 @@ class BarPrior:
     direction : tuple of 3 floats
         Unit vector in the base frame (the camera frame when no extrinsics are given) along
         which the hole indices grow (see `hrca.vision.localize`).
+    hole_radius : float or None
+        Radius of the holes [m]. Given, the holes found are fitted jointly to the bar
+        (`hrca.vision.bar_fit.fit_bar`); None: each hole keeps its own estimate.
 
     Raises
     ------
     InvalidInputError
-        If n_holes < 1, hole_spacing ≤ 0 or direction is not a unit vector.
+        If n_holes < 1, hole_spacing ≤ 0, direction is not a unit vector or hole_radius is
+        not positive.
     """
 
     n_holes: int = 3
     hole_spacing: float = 0.060
     direction: tuple[float, float, float] = (1.0, 0.0, 0.0)
+    hole_radius: float | None = None
 
     def __post_init__(self) -> None:
         if self.n_holes < 1 or not self.hole_spacing > 0.0:
             raise InvalidInputError(
                 f"BarPrior needs n_holes ≥ 1 and hole_spacing > 0, got {self.n_holes}, "
                 f"{self.hole_spacing}"
+            )
+        if self.hole_radius is not None and not self.hole_radius > 0.0:
+            raise InvalidInputError(
+                f"BarPrior.hole_radius must be positive [m] or None, got {self.hole_radius}"
             )
         if not np.isclose(np.linalg.norm(self.direction), 1.0, atol=1e-6):
             raise InvalidInputError(
@@ -190,6 +216,81 @@ class HoleNotFound:
     mask_index: int = 0
 
 
+@dataclass(frozen=True, eq=False)
+class FittedHole:
+    """One hole of a joint fit to the bar (`hrca.vision.bar_fit.fit_bar`).
+
+    Parameters
+    ----------
+    measured : HoleEstimate
+        The hole as localised on its own (numbered).
+    hole : HoleEstimate
+        The same on the bar's model: centre on the fitted centre line at its index's offset,
+        z = the bar's top-face normal, x along the bar (radius, confidence and the rest as
+        measured).
+    residual : float
+        Distance of the measured centre from the model's [m].
+    axis_residual : float
+        Angle between the measured axis and the bar's normal [rad].
+    radius_residual : float
+        Measured radius less the bar's [m].
+    outlier : bool
+        The measured pose is not trusted (radius or centre beyond the tolerances): the hole
+        did not inform the fit, or only with a small weight where fewer than two holes had the
+        right radius; `hole` is the model's.
+    reason : str
+        Why it is an outlier ("" if it is not).
+    """
+
+    measured: HoleEstimate
+    hole: HoleEstimate
+    residual: float
+    axis_residual: float
+    radius_residual: float
+    outlier: bool
+    reason: str = ""
+
+
+@dataclass(frozen=True, eq=False)
+class BarFit:
+    """The holes of one bar fitted jointly to its geometry (`hrca.vision.bar_fit.fit_bar`).
+
+    Parameters
+    ----------
+    T_camera_bar : Pose
+        The bar frame in the camera's optical frame: origin on the holes' centre line at the
+        middle of the hole row on the top face, x along the bar (towards higher indices), z
+        the top face's normal out of the bar.
+    T_base_bar : Pose or None
+        The same in the base frame (None without extrinsics).
+    holes : tuple of FittedHole
+        The holes given, sorted by index.
+    rms : float
+        Rms centre residual of the holes that are no outliers (of all, where all are) [m].
+    consistent : bool
+        Whether every hole that is no outlier lies within the distance tolerance of the model.
+        False: the holes disagree with the geometry and the culprit cannot be singled out
+        (e.g. an end hole off the line sideways, with the radius of the others: from three
+        collinear holes one cannot tell which end is off); the holes then keep their own
+        estimates.
+    reason : str
+        Why the holes are inconsistent, each one's distance from the model of the others
+        ("" if they are consistent).
+    """
+
+    T_camera_bar: Pose
+    T_base_bar: Pose | None
+    holes: tuple[FittedHole, ...]
+    rms: float
+    consistent: bool
+    reason: str = ""
+
+    @property
+    def outliers(self) -> tuple[int, ...]:
+        """Indices of the holes flagged as outliers."""
+        return tuple(int(f.hole.index) for f in self.holes if f.outlier)
+
+
 @dataclass(frozen=True)
 class HoleDetections:
     """The holes of one frame.
@@ -197,16 +298,20 @@ class HoleDetections:
     Parameters
     ----------
     holes : tuple of HoleEstimate
-        Found holes, sorted by index.
+        Found holes, sorted by index (on the bar's model where `bar` is a consistent fit).
     misses : tuple of HoleNotFound
         Masks that gave none (and surplus holes beyond the bar's count, least confident).
     numbered : bool
         Whether the indices are certain: all holes found, or the found ones span the bar.
+    bar : BarFit or None
+        The joint fit of the holes to the bar's geometry (None: no geometry given, fewer than
+        two holes, or holes that could not be numbered consistently).
     """
 
     holes: tuple[HoleEstimate, ...] = ()
     misses: tuple[HoleNotFound, ...] = ()
     numbered: bool = False
+    bar: BarFit | None = None
 
     def by_index(self) -> dict[int, HoleEstimate]:
         """The numbered holes.

@@ -25,7 +25,8 @@ the classical detector), `localize_hole`
    rms rim residual and a confidence, and moves the pose to the base frame.
 
 `localize_holes` does this for all masks of a frame and numbers the holes along the bar
-(`number_holes`).
+(`number_holes`); where the prior gives the bar's hole radius, the numbered holes are then
+fitted jointly to the bar's geometry (`hrca.vision.bar_fit`).
 
 Numbering convention: the found centres are ordered by their projection on the line through
 them (the principal axis of the centres), and hole 0 is the first one along that line. The
@@ -55,6 +56,7 @@ from numpy.typing import NDArray
 from hrca.devices import CameraIntrinsics
 from hrca.errors import InvalidInputError
 from hrca.geometry import Pose, quat_from_matrix
+from hrca.vision.bar_fit import fit_bar
 from hrca.vision.detections import (
     BarPrior,
     HoleDetections,
@@ -279,7 +281,8 @@ def localize_holes(
     depth, intrinsics, T_base_camera, settings
         As for `localize_hole`.
     prior : BarPrior, optional
-        Hole count, spacing and numbering direction (see `number_holes`).
+        Hole count, spacing, numbering direction and, for the joint fit of the holes to the
+        bar, hole radius (see `number_holes`).
 
     Returns
     -------
@@ -301,7 +304,7 @@ def localize_holes(
             _check_mask(mask, depth.shape), depth, intrinsics, T_base_camera, settings, k
         )
         (found if isinstance(result, HoleEstimate) else misses).append(result)
-    return number_holes(found, misses, prior or BarPrior(), T_base_camera is not None)
+    return number_holes(found, misses, prior, T_base_camera is not None, settings)
 
 
 def number_holes(
@@ -309,9 +312,10 @@ def number_holes(
     misses: Sequence[HoleNotFound] = (),
     prior: BarPrior | None = None,
     in_base: bool = True,
+    settings: LocalizeSettings | None = None,
 ) -> HoleDetections:
     """Number holes along the bar (see the module docstring) and turn each hole frame's x
-    axis along the bar.
+    axis along the bar; where the prior gives the hole radius, fit them jointly to the bar.
 
     Parameters
     ----------
@@ -320,15 +324,20 @@ def number_holes(
     misses : sequence of HoleNotFound
         The masks of the frame that gave none (passed on).
     prior : BarPrior, optional
-        Hole count, spacing and numbering direction (default: `BarPrior()`).
+        Hole count, spacing, numbering direction and hole radius (default: `BarPrior()`).
     in_base : bool
         Number in the base frame (every hole has T_base_hole), else in the camera frame.
+    settings : LocalizeSettings, optional
+        The joint fit's tolerances (default: `LocalizeSettings()`).
 
     Returns
     -------
     HoleDetections
         The `prior.n_holes` most confident holes, numbered and sorted by index; the others
-        become misses ("surplus").
+        become misses ("surplus"). With ``prior.hole_radius`` given, two holes or more and
+        a consistent numbering (distinct steps of the spacing within the bar), ``bar`` is
+        their joint fit (`hrca.vision.bar_fit.fit_bar`), and where it is consistent the
+        holes' poses are the fit's.
     """
     prior = prior or BarPrior()
     ranked = sorted(found, key=lambda h: -h.confidence)
@@ -376,4 +385,9 @@ def number_holes(
             )
         else:
             holes.append(replace(hole, T_camera_hole=frame, index=int(index)))
-    return HoleDetections(tuple(holes), tuple(misses), numbered)
+    if prior.hole_radius is None or not consistent or len(holes) < 2:
+        return HoleDetections(tuple(holes), tuple(misses), numbered)
+    bar = fit_bar(holes, prior, settings)
+    if bar.consistent:
+        holes = [fitted.hole for fitted in bar.holes]
+    return HoleDetections(tuple(holes), tuple(misses), numbered, bar)
