@@ -242,6 +242,30 @@ def test_rendered_masks_give_hole_poses_within_a_millimetre(rendered, morph):
     assert np.median(angles) < 1.5
 
 
+def test_the_joint_fit_is_no_worse_than_each_hole_on_its_own_on_clean_frames(rendered):
+    per_hole, joint, per_axis, joint_axis = [], [], [], []
+    for cell, frame, masks in rendered:
+        bar = cell.scene.bar
+        prior = BarPrior(bar.n_holes, bar.hole_spacing, hole_radius=bar.hole_radius)
+        args = (masks, frame.depth, frame.intrinsics, frame.T_base_camera)
+        alone, fitted = localize_holes(*args), localize_holes(*args, prior=prior)
+        assert alone.bar is None
+        assert fitted.bar.consistent
+        assert fitted.bar.outliers == ()
+        assert [h.index for h in fitted.holes] == [0, 1, 2]
+        assert fitted.bar.T_base_bar.distance(cell.scene.T_base_bar)[0] < 0.3 * MM
+        for a, j, truth in zip(alone.holes, fitted.holes, cell.scene.hole_poses(), strict=True):
+            per_hole.append(a.T_base_hole.distance(truth)[0])
+            joint.append(j.T_base_hole.distance(truth)[0])
+            z = truth.rotation_matrix[:, 2]
+            per_axis.append(np.arccos(np.clip(a.T_base_hole.rotation_matrix[:, 2] @ z, -1, 1)))
+            joint_axis.append(np.arccos(np.clip(j.T_base_hole.rotation_matrix[:, 2] @ z, -1, 1)))
+    # measured: median 0.074 → 0.033 mm, max 0.105 → 0.098 mm, axis median 0.52° → 0.31°
+    assert np.median(joint) <= np.median(per_hole)
+    assert max(joint) <= max(per_hole)
+    assert np.median(joint_axis) <= np.median(per_axis)
+
+
 def test_a_frame_without_the_bar_gives_an_empty_result():
     cell = SimCell.from_seed(5, ranges=PlacementRanges(x=(1.1, 1.1)))  # out of view
     with SimRGBDCamera(cell, np.random.default_rng(5), D435_NOISE) as camera:

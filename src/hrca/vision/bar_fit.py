@@ -132,15 +132,15 @@ def fit_bar(
         * np.exp(-0.5 * (radius_errors / settings.bar_radius_tolerance) ** 2),
         1e-12,
     )
-    radius_off = np.abs(radius_errors) > settings.bar_radius_tolerance
+    by_radius = np.abs(radius_errors) > settings.bar_radius_tolerance  # outliers by radius
     everyone = np.ones(len(holes), bool)
-    if np.count_nonzero(~radius_off) >= 2:  # the holes of the right radius make the fit
-        used, checked = ~radius_off, ~radius_off
-    elif np.count_nonzero(~radius_off) == 1:  # it anchors the fit, the others give the line
-        weights[radius_off] *= 1e-6
+    if np.count_nonzero(~by_radius) >= 2:  # the holes of the right radius make the fit
+        used, checked = ~by_radius, ~by_radius
+    elif np.count_nonzero(~by_radius) == 1:  # it anchors the fit, the others give the line
+        weights[by_radius] *= 1e-6
         used, checked = everyone, ~everyone
     else:  # the radius cannot tell (a mask bias common to all, or another bar): all count
-        radius_off = ~everyone
+        by_radius = ~everyone
         used, checked = everyone.copy(), everyone
 
     def fit(use: NDArray) -> tuple[_Model, NDArray]:
@@ -179,7 +179,7 @@ def fit_bar(
                 singled_out = explains[0]
                 used[singled_out] = False
     model, residuals = fit(used)
-    fitted = used & ~radius_off  # the holes that are no outliers
+    fitted = used & ~by_radius  # the holes that are no outliers
     consistent = bool(np.all(residuals[fitted] <= tolerance))
     reason = (
         ""
@@ -201,7 +201,7 @@ def fit_bar(
     fitted_holes = []
     for k, hole in enumerate(holes):
         reasons = []
-        if radius_off[k]:
+        if by_radius[k]:
             reasons.append(
                 f"radius {hole.radius * 1e3:.2f} mm is {radius_errors[k] * 1e3:+.2f} mm off the "
                 f"bar's {radius * 1e3:.2f} mm (tolerance "

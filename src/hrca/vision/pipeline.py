@@ -1,6 +1,8 @@
 """The hole detectors the task and the experiments use, one call per RGB-D frame: the learned
 pipeline (Mask R-CNN masks → `localize_holes`) and the classical baseline (OpenCV openings →
-the same 3-D step)."""
+the same 3-D step). Both fit the holes of the bar jointly to its geometry by default
+(`CELL_BAR`, `hrca.vision.bar_fit`; docs/localization.md has the measurements); a prior
+without the hole radius, e.g. `BarPrior()`, leaves each hole on its own."""
 
 from __future__ import annotations
 
@@ -15,6 +17,10 @@ from hrca.vision.localize import localize_holes
 
 DETECTORS = ("learned", "classical")
 
+#: The cell's bar from its drawing (the twin's `hrca.sim.scene.BarGeometry`): 3 holes 60 mm
+#: apart along base +x, radius 4.25 mm (an 8 mm bolt with 0.5 mm clearance).
+CELL_BAR = BarPrior(n_holes=3, hole_spacing=0.060, hole_radius=0.00425)
+
 #: What the task and the experiments call a detector: one RGB-D frame in, the holes found in it
 #: (each with its pose in the base frame where the frame has extrinsics) out.
 Detector = Callable[[RGBDFrame], HoleDetections]
@@ -22,15 +28,24 @@ Detector = Callable[[RGBDFrame], HoleDetections]
 
 @dataclass
 class LearnedHoleDetector:
-    """Mask R-CNN masks scored ≥ `score_threshold`, then the 3-D fit of each.
+    """Mask R-CNN masks scored ≥ `score_threshold`, then the 3-D fit of each and of the bar.
 
-    model: a torchvision MaskRCNN (e.g. `hrca.vision.model.shipped_model().model`).
+    Parameters
+    ----------
+    model : object
+        A torchvision MaskRCNN (e.g. `hrca.vision.model.shipped_model().model`).
+    score_threshold : float
+        Masks scored lower are dropped.
+    localize : LocalizeSettings, optional
+        The 3-D fit's settings (default: `LocalizeSettings()`).
+    prior : BarPrior, optional
+        The bar (default: `CELL_BAR`, fitted jointly; None: `BarPrior()`, each hole alone).
     """
 
     model: object
     score_threshold: float = 0.5
     localize: LocalizeSettings | None = None
-    prior: BarPrior | None = None
+    prior: BarPrior | None = CELL_BAR
 
     def __call__(self, frame: RGBDFrame) -> HoleDetections:
         from hrca.vision.model import detect
@@ -43,18 +58,35 @@ class LearnedHoleDetector:
 
 @dataclass
 class ClassicalHoleDetector:
-    """The OpenCV baseline (`hrca.vision.classical.detect_holes`)."""
+    """The OpenCV baseline (`hrca.vision.classical.detect_holes`).
+
+    Parameters
+    ----------
+    settings : ClassicalSettings, optional
+        Of `hrca.vision.classical.find_openings` (default: `ClassicalSettings()`).
+    localize : LocalizeSettings, optional
+        The 3-D fit's settings (default: `LocalizeSettings()`).
+    prior : BarPrior, optional
+        The bar (default: `CELL_BAR`, fitted jointly; None: `BarPrior()`, each hole alone).
+    """
 
     settings: ClassicalSettings | None = None
     localize: LocalizeSettings | None = None
-    prior: BarPrior | None = None
+    prior: BarPrior | None = CELL_BAR
 
     def __call__(self, frame: RGBDFrame) -> HoleDetections:
         return detect_holes(frame, self.settings, self.localize, self.prior)
 
 
 def make_detector(kind: str) -> LearnedHoleDetector | ClassicalHoleDetector:
-    """The detector named `kind` ("learned": the shipped model; "classical")."""
+    """The detector named `kind` ("learned": the shipped model; "classical"), with the cell's
+    bar (`CELL_BAR`) for the joint fit.
+
+    Raises
+    ------
+    InvalidInputError
+        If `kind` is not one of `DETECTORS`.
+    """
     if kind == "learned":
         from hrca.vision.model import shipped_model
 
