@@ -30,3 +30,8 @@ class FileWriteError(HrcaError, OSError):
 
     The message names the file asked for, never a temporary one beside it.
     """
+
+
+class UntrustedHoleError(HrcaError):
+    """The hole asked for cannot be located with confidence: it is not seen and cannot be
+    predicted from the bar, or the holes seen disagree with the bar's geometry."""

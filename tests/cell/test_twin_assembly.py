@@ -8,8 +8,10 @@ from hrca.assembly.task import Step, TaskSettings
 from hrca.cell.twin.assembly import assemble_in_twin
 from hrca.geometry import Pose
 from hrca.sim.scene import PlacementRanges
+from hrca.sim.scene import sample_scene
 from hrca.vision.detections import HoleDetections, HoleEstimate
-from hrca.vision.pipeline import ClassicalHoleDetector
+from hrca.vision.localize import number_holes
+from hrca.vision.pipeline import CELL_BAR, ClassicalHoleDetector
 
 VISION = ClassicalHoleDetector()
 
@@ -61,6 +63,90 @@ class FakeDetector:
             for i, pose in self.poses.items()
         )
         return HoleDetections(holes, (), True)
+
+
+class FakeBarDetector:
+    """Reports the holes it is given ({index: (T_base_hole, radius)}), numbered and fitted
+    jointly to the cell's bar as the cell's detectors do (the camera at the base frame)."""
+
+    def __init__(self, holes):
+        self.holes = holes
+
+    def __call__(self, frame):
+        found = [
+            HoleEstimate(
+                T_camera_hole=pose,
+                T_base_hole=pose,
+                radius=radius,
+                rms_residual=0.0,
+                n_points=100,
+                plane_rms=0.0,
+                plane_inliers=100,
+                confidence=0.9,
+                mask_pixels=200,
+                mask_index=i,
+            )
+            for i, (pose, radius) in self.holes.items()
+        ]
+        return number_holes(found, prior=CELL_BAR)
+
+
+#: A workspace the skill's movement always leaves: the run stops once the target is located.
+NOWHERE = TaskSettings(workspace=((0.0, 0.0, 0.0), (1e-3, 1e-3, 1e-3)))
+
+
+def sideways(seed, index, mm):
+    """The true hole `index` of scene `seed`, moved `mm` across the bar."""
+    scene = sample_scene(seed)
+    hole = scene.hole_poses()[index]
+    return Pose(hole.position + 1e-3 * mm * scene.T_base_bar.rotation_matrix[:, 1], hole.quaternion)
+
+
+def test_a_mask_too_large_on_the_target_is_flagged_and_the_hole_predicted_from_the_others(skill):
+    """The twin's one failure of the 500 trials, replayed: the target's mask too large (radius
+    5.4 mm for 4.25, the centre 2 mm off, beyond the chamfer's capture). Its pose comes from
+    the other two holes and the bar's line; the bolt goes in without a search."""
+    truth = sample_scene(15).hole_poses()
+    holes = {0: (truth[0], 0.00425), 1: (sideways(15, 1, 2.0), 0.0054), 2: (truth[2], 0.00425)}
+    run = assemble_in_twin(skill, 15, FakeBarDetector(holes), hole=1)
+    out = run.outcome
+    assert out.success, out.message
+    assert out.detections.bar.outliers == (1,)
+    assert "target hole 1, predicted from holes 0, 2 and the bar's geometry" in out.log[1].message
+    assert run.localization_error < 1e-6  # the truth's own line, from exact holes 0 and 2
+    assert out.search is None
+
+
+def test_an_unseen_target_is_predicted_from_the_bar_and_untrusted_holes_hold(skill):
+    """Holes 0 and 2 seen: hole 1 is where the bar says. Holes that disagree with the bar's
+    geometry (an end hole 4 mm off the line, the right radius): no hole is trusted, the robot
+    holds; so it does for an outlier only one hole can place."""
+    truth = sample_scene(16).hole_poses()
+    seen = assemble_in_twin(
+        skill,
+        16,
+        FakeBarDetector({0: (truth[0], 0.00425), 2: (truth[2], 0.00425)}),
+        hole=1,
+        settings=NOWHERE,  # stop once the target is located
+    )
+    assert (
+        "target hole 1, predicted from holes 0, 2 and the bar's geometry (hole 1 not seen)"
+        in seen.outcome.log[1].message
+    )
+    assert seen.outcome.T_base_hole.distance(truth[1])[0] < 1e-9
+    inconsistent = {
+        0: (sideways(16, 0, 4.0), 0.00425),
+        1: (truth[1], 0.00425),
+        2: (truth[2], 0.00425),
+    }
+    run = assemble_in_twin(skill, 16, FakeBarDetector(inconsistent), hole=2)
+    assert_safe_hold(
+        run, "localize: hole 2 cannot be trusted: the holes seen disagree with the bar's geometry"
+    )
+    assert run.outcome.commanded.shape == (0, 3)  # it never moved towards the hole
+    alone = {0: (truth[0], 0.00425), 2: (sideways(16, 2, 2.0), 0.0054)}
+    run = assemble_in_twin(skill, 16, FakeBarDetector(alone), hole=2)
+    assert_safe_hold(run, "fewer than two holes agree with the bar to place it")
 
 
 def assert_safe_hold(run, message):

@@ -1,14 +1,14 @@
 """The joint fit of a bar's holes to its geometry on synthetic hole estimates: exact holes,
 noise, a mask too large or shifted, two holes, one hole, a turned and tilted bar, what is
-refused, and the hook in the numbering."""
+refused, the hook in the numbering, and which holes `locate_hole` trusts or predicts."""
 
 import numpy as np
 import pytest
 
-from hrca.errors import InvalidInputError
+from hrca.errors import InvalidInputError, UntrustedHoleError
 from hrca.geometry import Pose, quat_exp
 from hrca.sim.scene import BarGeometry
-from hrca.vision.bar_fit import fit_bar, predict_holes
+from hrca.vision.bar_fit import fit_bar, locate_hole, predict_holes
 from hrca.vision.detections import BarPrior, HoleEstimate, LocalizeSettings
 from hrca.vision.localize import number_holes
 
@@ -105,6 +105,10 @@ def test_noise_shrinks_the_centre_and_axis_errors_below_the_per_hole_ones(rng):
     assert np.sqrt(np.mean(np.square(joint))) < 0.8 * np.sqrt(np.mean(np.square(per_hole)))
     # the normal: a mean of three axes, its tilt along the bar from the line
     assert np.median(joint_axis) < 0.6 * np.median(per_axis)
+    # the stated tolerances, 600 holes at 0.1 mm per axis and 0.5° per axis (measured: max
+    # 0.30 mm and 0.84°, per hole 0.36 mm and 1.75°)
+    assert max(joint) < 0.4 * MM
+    assert max(joint_axis) < 1.2
 
 
 @pytest.mark.parametrize("index", [0, 1, 2])
@@ -258,3 +262,104 @@ def test_degenerate_input_is_a_clear_error():
         BarPrior(hole_radius=0.0)
     with pytest.raises(InvalidInputError, match="bar_distance_tolerance"):
         LocalizeSettings(bar_distance_tolerance=0.0)
+
+
+def detected(holes):
+    """The holes, numbered and fitted jointly as the cell's detectors do."""
+    return number_holes([replace_index(h) for h in holes], prior=PRIOR)
+
+
+def test_locate_hole_takes_a_trusted_hole_on_the_model_and_predicts_a_flagged_one(rng):
+    """A mask too large on hole 1 (as in the twin's one failure): holes 0 and 2 are taken as
+    seen, on the model; hole 1 is predicted from them within 0.3 mm (2 mm off before)."""
+    T_base_bar = bar_pose(-12.0, 4.0)
+    truth = predict_holes(T_base_bar, PRIOR)
+    holes = [estimate(perturbed(T, rng, 0.05 * MM, 0.3), i) for i, T in enumerate(truth)]
+    sideways = T_base_bar.rotation_matrix[:, 1]
+    bad = Pose(truth[1].position + 2 * MM * sideways, truth[1].quaternion)
+    holes[1] = estimate(bad, 1, radius=5.4 * MM, confidence=0.6)
+    detections = detected(holes)
+    assert detections.bar.outliers == (1,)
+    assert detections.bar.inliers == (0, 2)
+    for index in (0, 2):
+        pose, how = locate_hole(detections, index)
+        assert how == "seen"
+        same_pose(pose, detections.by_index()[index].T_base_hole)
+    pose, how = locate_hole(detections, 1)
+    assert how.startswith("predicted from holes 0, 2 and the bar's geometry (hole 1 disagrees")
+    assert "radius 5.40 mm" in how
+    assert centre_error(pose, truth[1]) < 0.3 * MM
+    assert axis_error_deg(pose, truth[1]) < 1.0
+    same_pose(pose, detections.by_index()[1].T_base_hole)  # the numbering's hole is the same
+
+
+def test_an_unseen_hole_is_predicted_from_the_bar_where_the_numbering_is_certain(rng):
+    """Holes 0 and 2 seen (they span the bar: numbered): hole 1 predicted within 0.3 mm and
+    1.5° under 0.1 mm / 0.5° noise; holes 0 and 1 seen could be 1 and 2: refused. A hole seen
+    less confidently than asked for is predicted from the bar too."""
+    for _ in range(20):
+        T_base_bar = bar_pose(rng.uniform(-20.0, 20.0), rng.uniform(-8.0, 8.0))
+        truth = predict_holes(T_base_bar, PRIOR)
+        holes = [estimate(perturbed(T, rng, 0.1 * MM, 0.5), i) for i, T in enumerate(truth)]
+        detections = detected([holes[0], holes[2]])
+        assert detections.numbered
+        pose, how = locate_hole(detections, 1)
+        assert how == "predicted from holes 0, 2 and the bar's geometry (hole 1 not seen)"
+        assert centre_error(pose, truth[1]) < 0.3 * MM
+        assert axis_error_deg(pose, truth[1]) < 1.5
+    ambiguous = detected(holes[:2])
+    assert not ambiguous.numbered
+    assert ambiguous.bar is not None
+    with pytest.raises(UntrustedHoleError, match="hole 2 not seen, and the holes seen could not"):
+        locate_hole(ambiguous, 2)
+    faint = detected([holes[0], estimate(truth[1], 1, confidence=0.1), holes[2]])
+    pose, how = locate_hole(faint, 1, min_confidence=0.2)
+    assert how.endswith("(hole 1 seen with confidence 0.10)")
+    assert centre_error(pose, truth[1]) < 0.3 * MM
+    assert locate_hole(faint, 1)[1] == "seen"
+
+
+def test_locate_hole_refuses_what_it_cannot_trust():
+    """An inconsistent fit (an end hole 4 mm off the line sideways): no hole; an outlier that
+    had to inform the fit (the other of two holes has the right radius): not it, the other
+    yes; without a joint fit: the holes seen, and nothing else."""
+    T_base_bar = bar_pose(5.0)
+    truth = predict_holes(T_base_bar, PRIOR)
+    sideways = T_base_bar.rotation_matrix[:, 1]
+    holes = [estimate(T, i) for i, T in enumerate(truth)]
+    holes[0] = estimate(Pose(truth[0].position + 4 * MM * sideways, truth[0].quaternion), 0)
+    inconsistent = detected(holes)
+    assert not inconsistent.bar.consistent
+    for index in (0, 1, 2):
+        with pytest.raises(UntrustedHoleError, match="disagree with the bar's geometry"):
+            locate_hole(inconsistent, index)
+    bad = estimate(Pose(truth[2].position + 2 * MM * sideways, truth[2].quaternion), 2, 5.4 * MM)
+    pair = detected([estimate(truth[0], 0), bad])
+    assert pair.bar.consistent
+    assert pair.bar.outliers == (2,)
+    with pytest.raises(UntrustedHoleError, match=r"fewer than two holes agree .*\(agree: \[0\]\)"):
+        locate_hole(pair, 2)
+    with pytest.raises(UntrustedHoleError, match="hole 1 not seen, and fewer than two"):
+        locate_hole(pair, 1)
+    assert locate_hole(pair, 0)[1] == "seen"
+    plain = number_holes([replace_index(holes[0]), replace_index(holes[2])])
+    assert plain.bar is None
+    assert plain.numbered
+    same_pose(locate_hole(plain, 2)[0], plain.by_index()[2].T_base_hole)
+    with pytest.raises(UntrustedHoleError, match=r"hole 1 is not visible \(found: \[0, 2\]\)"):
+        locate_hole(plain, 1)
+
+
+def test_holes_off_the_spacings_are_not_numbered_and_not_fitted():
+    """Two holes 30 mm apart are no two holes of the bar: no fit (`HoleDetections.bar` None),
+    each hole as it was."""
+    T_base_bar = bar_pose(10.0)
+    truth = predict_holes(T_base_bar, PRIOR)
+    along = T_base_bar.rotation_matrix[:, 0]
+    half = Pose(truth[0].position + 30 * MM * along, truth[0].quaternion)
+    detections = detected([estimate(truth[0], 0), estimate(half, 1)])
+    assert detections.bar is None
+    assert not detections.numbered
+    found = sorted(tuple(h.T_base_hole.position) for h in detections.holes)
+    expected = sorted(tuple(T.position) for T in (truth[0], half))
+    np.testing.assert_allclose(found, expected, atol=1e-15)

@@ -13,6 +13,7 @@ from hrca.assembly.search import SearchResult
 from hrca.assembly.task import TaskOutcome
 from hrca.geometry import Pose
 from hrca.jsonfile import write_json
+from hrca.vision.detections import BarFit
 
 RUN_FORMAT = "hrca.assembly.run"
 
@@ -31,6 +32,29 @@ def _search(result: SearchResult) -> dict[str, Any]:
     }
 
 
+def _bar(fit: BarFit | None) -> dict[str, Any] | None:
+    """The joint fit of the holes to the bar, as run.json has it."""
+    if fit is None:
+        return None
+    return {
+        "T_base_bar": _pose(fit.T_base_bar),
+        "consistent": fit.consistent,
+        "rms_m": fit.rms,
+        "reason": fit.reason,
+        "holes": [
+            {
+                "index": f.hole.index,
+                "outlier": f.outlier,
+                "reason": f.reason,
+                "residual_m": f.residual,
+                "radius_residual_m": f.radius_residual,
+                "measured_T_base_hole": _pose(f.measured.T_base_hole),
+            }
+            for f in fit.holes
+        ],
+    }
+
+
 def run_document(outcome: TaskOutcome, extra: dict[str, Any] | None = None) -> dict[str, Any]:
     """The JSON form of a run (SI units, base frame, quaternions w, x, y, z).
 
@@ -46,7 +70,7 @@ def run_document(outcome: TaskOutcome, extra: dict[str, Any] | None = None) -> d
     search = outcome.search
     return {
         "format": RUN_FORMAT,
-        "version": 2,
+        "version": 3,
         "success": outcome.success,
         "step": outcome.step.value,
         "message": outcome.message,
@@ -73,6 +97,7 @@ def run_document(outcome: TaskOutcome, extra: dict[str, Any] | None = None) -> d
                 for h in holes
             ],
             "misses": [] if detections is None else [m.reason for m in detections.misses],
+            "bar": None if detections is None else _bar(detections.bar),
         },
         "insertion": {
             "times_s": outcome.times.tolist(),

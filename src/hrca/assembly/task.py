@@ -2,7 +2,10 @@
 or ended by the worker's pedal:
 
 1. WAIT_FOR_BAR: the worker places the bar in the stationary gripper → pedal;
-2. LOCALIZE: one RGB-D frame, the holes found, the target picked (given or at random);
+2. LOCALIZE: one RGB-D frame, the holes found (fitted jointly to the bar's geometry by the
+   cell's detectors), the target picked (given or at random) and located: as seen, or
+   predicted from the bar where it is not seen or its estimate disagrees with the bar
+   (`hrca.vision.bar_fit.locate_hole`);
 3. INSERT: the skill rolled out from the tool's pose now to the hole and executed in
    stiffness mode, the rim's contact absorbed; success checked (depth reached, force within
    limits);
@@ -11,7 +14,8 @@ or ended by the worker's pedal:
 5. RELEASE: the gripper lets go and the robot retracts along the hole's axis → DONE.
 
 Every failure ends in FAILED with the robot holding still and a message that says why: no
-hole found, the chosen hole not visible, the goal out of reach, the force limit during the
+hole found, the chosen hole not visible (nor predictable from the bar), the target not to be
+trusted (the holes seen disagree with the bar's geometry), the goal out of reach, the force limit during the
 insertion (the robot first backs off along the axis), a pedal timeout, a stale or broken
 sensor reading. The robot is commanded every cycle while waiting, as a real-time link needs.
 """
@@ -43,8 +47,9 @@ from hrca.devices import (
     StepSignal,
     Wrench,
 )
-from hrca.errors import HrcaError, UnreachablePoseError
+from hrca.errors import HrcaError, UnreachablePoseError, UntrustedHoleError
 from hrca.geometry import Pose, quat_rotate
+from hrca.vision.bar_fit import locate_hole
 from hrca.vision.detections import HoleDetections
 from hrca.vision.pipeline import Detector
 
@@ -361,21 +366,25 @@ class AssemblyTask:
         if hole is None:
             rng = rng or np.random.default_rng()
             hole = int(rng.choice(sorted(found)))
-        elif not detections.numbered or hole not in found:
+        elif not detections.numbered:
             self.observer.frame(frame, detections, None)
-            if not detections.numbered:
-                raise StepFailedError(
-                    f"the holes seen could not be numbered, so hole {hole} is unknown"
-                )
-            raise StepFailedError(f"hole {hole} is not visible (found: {sorted(found)})")
+            raise StepFailedError(
+                f"the holes seen could not be numbered, so hole {hole} is unknown"
+            )
+        try:
+            seen, how = locate_hole(detections, hole, self.settings.min_confidence)
+        except UntrustedHoleError as error:
+            self.observer.frame(frame, detections, None)
+            raise StepFailedError(str(error)) from error
         self.observer.frame(frame, detections, hole)
         outcome.hole = hole
-        outcome.T_base_hole_seen = found[hole].T_base_hole
+        outcome.T_base_hole_seen = seen
         outcome.T_base_hole = outcome.T_base_hole_seen
         if self.learner is not None:
             outcome.T_base_hole = self.learner.apply(outcome.T_base_hole_seen)
         guess = "" if detections.numbered else " (the holes could not be numbered: a guess)"
-        self._close(outcome, f"{len(found)} holes found; target hole {hole}{guess}")
+        target = f"target hole {hole}{guess}" + ("" if how == "seen" else f", {how}")
+        self._close(outcome, f"{len(found)} holes found; {target}")
 
     def _insert(self, outcome: TaskOutcome) -> None:
         s, robot = self.settings, self.robot
@@ -475,9 +484,10 @@ class AssemblyTask:
         )
 
     def _look_again(self, outcome: TaskOutcome, near: Pose) -> Pose | None:
-        """The target hole in a new frame (corrected by the learner, as the first): the one
-        of its index where the holes are numbered, else the one nearest `near`; None if the
-        camera finds none."""
+        """The target hole in a new frame (corrected by the learner, as the first): where the
+        holes are numbered, the one of its index as `locate_hole` trusts it (seen, or predicted
+        from the bar), else the one nearest `near`; None if the camera finds none or the
+        target cannot be trusted in this frame."""
         frame = self.camera.capture()
         detections = self.detector(frame)
         holes = [
@@ -488,11 +498,14 @@ class AssemblyTask:
         self.observer.frame(frame, detections, outcome.hole)
         if not holes:
             return None
-        numbered = detections.by_index() if detections.numbered else {}
-        hole = numbered.get(outcome.hole) or min(
-            holes, key=lambda h: h.T_base_hole.distance(near)[0]
-        )
-        seen = hole.T_base_hole
+        if detections.numbered:
+            assert outcome.hole is not None
+            try:
+                seen = locate_hole(detections, outcome.hole, self.settings.min_confidence)[0]
+            except UntrustedHoleError:
+                return None
+        else:
+            seen = min(holes, key=lambda h: h.T_base_hole.distance(near)[0]).T_base_hole
         return seen if self.learner is None else self.learner.apply(seen)
 
     def _hold(self, outcome: TaskOutcome) -> None:

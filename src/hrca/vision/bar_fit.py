@@ -32,6 +32,11 @@ face, with one radius. `fit_bar` fits that model to the numbered holes found (tw
 6. **Result.** Each hole on the model (centre at its offset, z = n, x = d), the outliers'
    too: their position is the model's, predicted from the others. `predict_holes` gives the
    poses of all the bar's holes, the ones not seen included.
+7. **Trust** (`locate_hole`, what the task asks): a hole seen that is no outlier is taken
+   on the model; an outlier or a hole not seen is predicted from the bar where two holes or
+   more agree with it (an outlier that had to inform the fit, with fewer than two holes of
+   the right radius, only gives the line's direction and is not trusted); nothing is trusted
+   from an inconsistent fit (`UntrustedHoleError`: the robot stops and holds).
 
 `hrca.vision.localize.number_holes` calls `fit_bar` when the prior gives the hole radius and
 the holes were numbered consistently; a consistent fit replaces the holes' poses by the
@@ -51,12 +56,13 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 
-from hrca.errors import InvalidInputError
+from hrca.errors import InvalidInputError, UntrustedHoleError
 from hrca.geometry import Pose, quat_from_matrix
 from hrca.vision.detections import (
     BarFit,
     BarPrior,
     FittedHole,
+    HoleDetections,
     HoleEstimate,
     LocalizeSettings,
 )
@@ -89,6 +95,82 @@ def predict_holes(T_frame_bar: Pose, prior: BarPrior) -> tuple[Pose, ...]:
     """
     offsets = (np.arange(prior.n_holes) - (prior.n_holes - 1) / 2) * prior.hole_spacing
     return tuple(T_frame_bar @ Pose([x, 0.0, 0.0]) for x in offsets)
+
+
+def locate_hole(
+    detections: HoleDetections, index: int, min_confidence: float = 0.0
+) -> tuple[Pose, str]:
+    """Where hole `index` is, base frame, as far as the detections can be trusted for it.
+
+    Without a joint fit (`HoleDetections.bar` None) a hole seen (with T_base_hole and at
+    least `min_confidence`) is where it was seen. With one:
+
+    - an inconsistent fit: no hole is trusted (the holes disagree with the bar's geometry and
+      the culprit is unknown);
+    - a hole seen that is no outlier: its pose on the model;
+    - an outlier, a hole not seen, or one seen below `min_confidence`: predicted from the
+      bar, where two holes or more agree with it (an unseen hole only where the numbering is
+      certain, `HoleDetections.numbered`).
+
+    Parameters
+    ----------
+    detections : HoleDetections
+        The holes of one frame, in the base frame.
+    index : int
+        The hole wanted.
+    min_confidence : float
+        Holes seen less confidently count as not seen.
+
+    Returns
+    -------
+    T_base_hole : Pose
+        The hole's pose.
+    how : str
+        "seen", or how it was predicted and why (e.g. "predicted from holes 0, 2 and the
+        bar's geometry: radius 5.40 mm is +1.15 mm off the bar's 4.25 mm …").
+
+    Raises
+    ------
+    UntrustedHoleError
+        If the hole is not seen and cannot be predicted, or cannot be trusted (see above).
+    """
+    seen = {
+        i: h
+        for i, h in detections.by_index().items()
+        if h.confidence >= min_confidence and h.T_base_hole is not None
+    }
+    fit = detections.bar
+    if fit is None or fit.T_base_bar is None:
+        if index in seen:
+            return seen[index].T_base_hole, "seen"
+        raise UntrustedHoleError(f"hole {index} is not visible (found: {sorted(seen)})")
+    if not fit.consistent:
+        raise UntrustedHoleError(
+            f"hole {index} cannot be trusted: the holes seen disagree with the bar's geometry "
+            f"({fit.reason})"
+        )
+    fitted = {int(f.hole.index): f for f in fit.holes}
+    if index in seen and not fitted[index].outlier:
+        return seen[index].T_base_hole, "seen"
+    if index in fitted and fitted[index].outlier:
+        why = f"hole {index} disagrees with the bar: {fitted[index].reason}"
+    elif index in fitted:
+        why = f"hole {index} seen with confidence {fitted[index].hole.confidence:.2f}"
+    else:
+        why = f"hole {index} not seen"
+    if len(fit.inliers) < 2:
+        raise UntrustedHoleError(
+            f"{why}, and fewer than two holes agree with the bar to place it (agree: "
+            f"{list(fit.inliers)})"
+        )
+    if index not in fitted and not detections.numbered:
+        raise UntrustedHoleError(f"{why}, and the holes seen could not be numbered")
+    if not 0 <= index < fit.prior.n_holes:
+        raise UntrustedHoleError(f"the bar has holes 0 … {fit.prior.n_holes - 1}, not {index}")
+    return (
+        predict_holes(fit.T_base_bar, fit.prior)[index],
+        f"predicted from holes {', '.join(map(str, fit.inliers))} and the bar's geometry ({why})",
+    )
 
 
 def fit_bar(
@@ -234,6 +316,7 @@ def fit_bar(
         holes=tuple(fitted_holes),
         rms=float(np.sqrt(np.mean(residuals[fitted] ** 2))),
         consistent=consistent,
+        prior=prior,
         reason=reason,
     )
 

@@ -273,6 +273,8 @@ class BarFit:
         (e.g. an end hole off the line sideways, with the radius of the others: from three
         collinear holes one cannot tell which end is off); the holes then keep their own
         estimates.
+    prior : BarPrior
+        The geometry fitted (count, spacing, radius).
     reason : str
         Why the holes are inconsistent, each one's distance from the model of the others
         ("" if they are consistent).
@@ -283,12 +285,18 @@ class BarFit:
     holes: tuple[FittedHole, ...]
     rms: float
     consistent: bool
+    prior: BarPrior
     reason: str = ""
 
     @property
     def outliers(self) -> tuple[int, ...]:
         """Indices of the holes flagged as outliers."""
         return tuple(int(f.hole.index) for f in self.holes if f.outlier)
+
+    @property
+    def inliers(self) -> tuple[int, ...]:
+        """Indices of the holes that agree with the bar (no outliers)."""
+        return tuple(int(f.hole.index) for f in self.holes if not f.outlier)
 
 
 @dataclass(frozen=True)
