@@ -7,8 +7,7 @@ import pytest
 from hrca.assembly.task import Step, TaskSettings
 from hrca.cell.twin.assembly import assemble_in_twin
 from hrca.geometry import Pose
-from hrca.sim.scene import PlacementRanges
-from hrca.sim.scene import sample_scene
+from hrca.sim.scene import PlacementRanges, sample_scene
 from hrca.vision.detections import HoleDetections, HoleEstimate
 from hrca.vision.localize import number_holes
 from hrca.vision.pipeline import CELL_BAR, ClassicalHoleDetector
@@ -176,8 +175,6 @@ def test_a_goal_out_of_reach_holds(skill):
 def test_the_force_limit_backs_off_and_holds(skill):
     """A hole reported 4 mm off: the bolt lands on the bar, the contact force passes the
     limit, the robot backs off along the axis and holds."""
-    from hrca.sim.scene import sample_scene
-
     truth = sample_scene(13).hole_poses()[1]
     wrong = Pose(truth.position + np.array([0.004, 0.0, 0.0]), truth.quaternion)
     settings = TaskSettings(force_limit=6.0)
@@ -209,8 +206,6 @@ def test_a_pedal_timeout_holds(skill):
 def test_not_deep_enough_backs_off_and_holds(skill, caplog):
     """A hole reported 12 mm deeper than it is: the bolt stops short of the expected depth;
     the robot backs off from where it was commanded, out of the hole, and holds."""
-    from hrca.sim.scene import sample_scene
-
     truth = sample_scene(14).hole_poses()[0]
     deep = Pose(truth.position - np.array([0.0, 0.0, 0.012]), truth.quaternion)
     run = assemble_in_twin(skill, 14, FakeDetector({0: deep}), hole=0)

@@ -13,6 +13,8 @@ def test_two_trials_write_the_results(skill, tmp_path):
     written = json.loads((tmp_path / "results.json").read_text())
     assert set(written) >= {"trials", "successes", "success_rate", "per_trial"}
     assert written["successes"] == 2
+    assert written["joint_fit"] is True
+    assert "the holes fitted jointly to the bar" in (tmp_path / "report.md").read_text()
     for row in written["per_trial"]:
         assert set(row) >= {
             "hole",

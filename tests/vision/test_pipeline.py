@@ -35,6 +35,7 @@ def test_the_cell_bar_is_the_twins_bar():
     assert (CELL_BAR.n_holes, CELL_BAR.hole_spacing) == (bar.n_holes, bar.hole_spacing)
     assert CELL_BAR.hole_radius == pytest.approx(bar.hole_radius, abs=1e-12)
     assert make_detector("classical").prior is CELL_BAR
+    assert make_detector("classical", joint_fit=False).prior == BarPrior()
     with pytest.raises(InvalidInputError, match="learned"):
         make_detector("sift")
 

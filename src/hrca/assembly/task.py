@@ -15,9 +15,10 @@ or ended by the worker's pedal:
 
 Every failure ends in FAILED with the robot holding still and a message that says why: no
 hole found, the chosen hole not visible (nor predictable from the bar), the target not to be
-trusted (the holes seen disagree with the bar's geometry), the goal out of reach, the force limit during the
-insertion (the robot first backs off along the axis), a pedal timeout, a stale or broken
-sensor reading. The robot is commanded every cycle while waiting, as a real-time link needs.
+trusted (the holes seen disagree with the bar's geometry), the goal out of reach, the force
+limit during the insertion (the robot first backs off along the axis), a pedal timeout, a
+stale or broken sensor reading. The robot is commanded every cycle while waiting, as a
+real-time link needs.
 """
 
 from __future__ import annotations

@@ -110,6 +110,9 @@ def assemble(
             "search and written back (`hrca correction FILE` shows or resets it)."
         ),
     ] = None,
+    joint_fit: Annotated[
+        bool, typer.Option(help="Fit the holes jointly to the cell's bar (else each alone).")
+    ] = True,
 ) -> None:
     """One assembly: pedal, localise, insert, hold, release."""
     from hrca.assembly.correction import CalibrationLearner
@@ -132,7 +135,7 @@ def assemble(
             learner = (
                 CalibrationLearner.load(correction) if correction.exists() else CalibrationLearner()
             )
-        find_holes = make_detector(detector)
+        find_holes = make_detector(detector, joint_fit)
         if backend == "melfa":
             from hrca.cell.config import load_cell_config
             from hrca.cell.events import EventBus

@@ -82,6 +82,9 @@ def experiment_generalization(
         Path | None, typer.Option("--skill", help="Skill file (default: teach one first).")
     ] = None,
     workers: Annotated[int, typer.Option(min=1, max=64, help="Processes to run trials in.")] = 1,
+    joint_fit: Annotated[
+        bool, typer.Option(help="Fit the holes jointly to the cell's bar (else each alone).")
+    ] = True,
 ) -> None:
     """The paper's generalisation experiment: one demonstration, random placements and holes."""
     import time
@@ -96,7 +99,9 @@ def experiment_generalization(
             def progress(i, row):
                 status.update(f"trial {i + 1}/{trials}: {'ok' if row['success'] else 'failed'}")
 
-            results = generalization_experiment(skill, trials, out, detector, progress, workers)
+            results = generalization_experiment(
+                skill, trials, out, detector, progress, workers, joint_fit
+            )
     console.print(
         f"{results['successes']}/{trials} assembled ({100 * results['success_rate']:.1f} %) in "
         f"{time.monotonic() - start:.0f} s. Written to {out}/results.json and report.md"

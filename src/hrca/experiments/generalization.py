@@ -50,6 +50,7 @@ def generalization_experiment(
     detector: str = "learned",
     progress: Callable[[int, dict[str, Any]], None] | None = None,
     workers: int = 1,
+    joint_fit: bool = True,
 ) -> dict[str, Any]:
     """`trials` assemblies at random placements and holes (scene seeds FIRST_TRIAL_SEED on).
 
@@ -67,6 +68,9 @@ def generalization_experiment(
         Called with each trial's number and row when it is done.
     workers : int
         Processes to run the trials in.
+    joint_fit : bool
+        Whether the detector fits the holes jointly to the cell's bar (False: each on its
+        own).
 
     Returns
     -------
@@ -77,7 +81,7 @@ def generalization_experiment(
     out_dir.mkdir(parents=True, exist_ok=True)
     seeds = range(FIRST_TRIAL_SEED, FIRST_TRIAL_SEED + trials)
     rows: list[dict[str, Any]] = []
-    for i, row in enumerate(run_trials(_trial, seeds, skill, detector, workers)):
+    for i, row in enumerate(run_trials(_trial, seeds, skill, detector, workers, joint_fit)):
         rows.append(row)
         if progress is not None:
             progress(i, row)
@@ -86,6 +90,7 @@ def generalization_experiment(
         "format": "hrca.experiment.generalization",
         "version": 1,
         "detector": detector,
+        "joint_fit": joint_fit,
         "trials": trials,
         "successes": successes,
         "success_rate": successes / trials,
@@ -111,7 +116,9 @@ def report(results: dict[str, Any]) -> str:
         "# Generalisation: one demonstration, random bar placements and holes",
         "",
         f"{results['trials']} trials in the MuJoCo twin, the {results['detector']} detector in "
-        "the loop (not ground truth); the figures come from hrca's models.",
+        "the loop (not ground truth), "
+        + ("the holes fitted jointly to the bar" if results["joint_fit"] else "each hole alone")
+        + "; the figures come from hrca's models.",
         "",
         f"- success: {results['successes']}/{results['trials']} "
         f"({100 * results['success_rate']:.1f} %; paper: 20/20)",

@@ -16,13 +16,13 @@ Trial = Callable[[Skill, Detector, Any], dict[str, Any]]
 _worker: dict[str, Any] = {}
 
 
-def _start_worker(skill_document: dict[str, Any], detector: str) -> None:
+def _start_worker(skill_document: dict[str, Any], detector: str, joint_fit: bool) -> None:
     """Per worker process: the skill and a detector of its own, one torch thread."""
     import torch
 
     torch.set_num_threads(1)
     _worker["skill"] = Skill.from_dict(skill_document)
-    _worker["detector"] = make_detector(detector)
+    _worker["detector"] = make_detector(detector, joint_fit)
 
 
 def _run(trial: Trial, item: Any) -> dict[str, Any]:
@@ -30,7 +30,12 @@ def _run(trial: Trial, item: Any) -> dict[str, Any]:
 
 
 def run_trials(
-    trial: Trial, items: Iterable[Any], skill: Skill, detector: str, workers: int = 1
+    trial: Trial,
+    items: Iterable[Any],
+    skill: Skill,
+    detector: str,
+    workers: int = 1,
+    joint_fit: bool = True,
 ) -> Iterator[dict[str, Any]]:
     """The rows of `trial` for each of `items`, in their order.
 
@@ -46,6 +51,9 @@ def run_trials(
         The detector every trial uses (one of `hrca.vision.pipeline.DETECTORS`).
     workers : int
         Processes to run the trials in (1: this one).
+    joint_fit : bool
+        Whether the detector fits the holes jointly to the cell's bar (see
+        `hrca.vision.pipeline.make_detector`).
 
     Yields
     ------
@@ -53,7 +61,7 @@ def run_trials(
         Each trial's row, as it comes.
     """
     if workers <= 1:
-        find_holes = make_detector(detector)
+        find_holes = make_detector(detector, joint_fit)
         for item in items:
             yield trial(skill, find_holes, item)
         return
@@ -65,6 +73,6 @@ def run_trials(
         workers,
         multiprocessing.get_context("spawn"),
         initializer=_start_worker,
-        initargs=(skill.to_dict(), detector),
+        initargs=(skill.to_dict(), detector, joint_fit),
     ) as pool:
         yield from pool.map(functools.partial(_run, trial), items)

@@ -78,19 +78,27 @@ class ClassicalHoleDetector:
         return detect_holes(frame, self.settings, self.localize, self.prior)
 
 
-def make_detector(kind: str) -> LearnedHoleDetector | ClassicalHoleDetector:
-    """The detector named `kind` ("learned": the shipped model; "classical"), with the cell's
-    bar (`CELL_BAR`) for the joint fit.
+def make_detector(kind: str, joint_fit: bool = True) -> LearnedHoleDetector | ClassicalHoleDetector:
+    """The detector named `kind` ("learned": the shipped model; "classical").
+
+    Parameters
+    ----------
+    kind : str
+        One of `DETECTORS`.
+    joint_fit : bool
+        Fit the holes jointly to the cell's bar (`CELL_BAR`); False: each hole on its own
+        (`BarPrior()`).
 
     Raises
     ------
     InvalidInputError
         If `kind` is not one of `DETECTORS`.
     """
+    prior = CELL_BAR if joint_fit else BarPrior()
     if kind == "learned":
         from hrca.vision.model import shipped_model
 
-        return LearnedHoleDetector(shipped_model().model)
+        return LearnedHoleDetector(shipped_model().model, prior=prior)
     if kind == "classical":
-        return ClassicalHoleDetector()
+        return ClassicalHoleDetector(prior=prior)
     raise InvalidInputError(f"detector must be one of {DETECTORS}, got {kind!r}")
