@@ -37,12 +37,39 @@ def test_the_goal_follows_the_bar_within_its_rate_limits():
     assert goals[-1].distance(target)[1] < 1e-6
 
 
-def test_near_the_opening_the_goal_is_frozen():
-    tracker = GoalTracker(HOLE, 0.0, SETTINGS)
-    tracker.see(moved(HOLE, 0.01), 0.2)
+def test_near_the_opening_the_approach_waits_for_the_bar_to_rest_then_the_goal_freezes():
     tool = Pose(HOLE.position + np.array([0.0, 0.0, 0.02]))  # 2 cm above the opening
-    assert tracker.step(0.0035, tool).distance(HOLE) == (0.0, 0.0)
+    still = GoalTracker(HOLE, 0.0, SETTINGS)
+    for k in range(1, 4):  # seen still for 0.3 s: frozen at once
+        still.see(moved(HOLE, 1e-4 * (-1) ** k), 0.1 * k)  # ± 0.1 mm of detector noise
+    assert still.step(0.0035, tool).distance(HOLE) == (0.0, 0.0)
+    assert (still.frozen, still.hovering) == (True, False)
+    tracker = GoalTracker(HOLE, 0.0, SETTINGS)
+    tracker.see(moved(HOLE, 0.01), 0.2)  # moving at 5 cm/s
+    goal = tracker.step(0.0035, tool)
+    assert (tracker.frozen, tracker.hovering) == (False, True)
+    assert goal.position[0] > HOLE.position[0]  # still following while it waits
+    for k in range(3, 11):  # then at rest where it went
+        tracker.see(moved(HOLE, 0.01), 0.1 * k)
+        for _ in range(29):
+            tracker.step(0.0035, tool)
     assert tracker.frozen
+    assert tracker.goal.distance(moved(HOLE, 0.01))[0] < SETTINGS.settled_distance
+
+
+def test_a_bar_that_never_comes_to_rest_stops_the_approach():
+    tracker = GoalTracker(HOLE, 0.0, SETTINGS)
+    tool = Pose(HOLE.position + np.array([0.0, 0.0, 0.02]))
+
+    def nudged(first, last):  # 2 mm every 0.1 s, back and forth; 0.1 s of cycles each
+        for k in range(first, last):
+            tracker.see(moved(HOLE, 0.002 * (k % 2)), 0.1 * k)
+            for _ in range(29):
+                tracker.step(0.0035, tool)
+
+    nudged(1, 99)  # 9.9 s of waiting
+    with pytest.raises(BarLostError, match=r"has not come to rest within 10 s"):
+        nudged(99, 110)
 
 
 def test_a_bar_too_fast_or_out_of_view_stops_the_approach():

@@ -143,8 +143,8 @@ def test_a_whole_assembly_session_runs_on_the_fakes(
     assert steps == ["wait_for_bar", "localize", "insert", "hold", "release", "done"]
     assert pedal.presses == 2
     frames = [e for e in seen if isinstance(e, FrameCaptured)]
-    assert len(frames) == 1
-    assert frames[0].target == 1
+    assert [f.target for f in frames] == [1, 1]  # localised, then checked after the insertion
+    assert outcome.verified
     # The hole was found from the played-back frame, in the base frame, where the twin has it.
     assert outcome.T_base_hole.distance(holes[1])[0] < 1e-3
     # The fake controller was driven down the hole's axis to the skill's depth ...

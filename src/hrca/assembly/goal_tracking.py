@@ -5,7 +5,8 @@ faster than the robot may follow, or leaves the camera's view, stops the approac
 
 The skill's movement lives in the hole's frame (`SkillPlan.pose_at`): carrying it with the
 filtered hole keeps the final approach along the hole's axis wherever the bar goes. Close to
-the opening the goal is frozen, so the insertion aims at a still target.
+the opening the approach waits for the bar to be still, and then the goal is frozen, so the
+insertion aims at a still target.
 
 All poses in the robot base frame; SI units.
 """
@@ -43,10 +44,23 @@ class TrackingSettings:
     lost_time : float
         The hole unseen for longer stops the approach [s].
     freeze_distance : float
-        Within this of the goal the goal stops following [m]: the insertion aims at a still
-        target.
+        Within this of the goal [m] the approach waits (`GoalTracker.hovering`: the movement
+        pauses there, still following the bar) until the bar has been still for
+        `still_time` and the goal has settled on it; then the goal freezes and the insertion
+        aims at a still target.
     match_distance : float
         A detection farther than this from the goal is another hole [m].
+    still_speed : float
+        The bar counts as still while seen slower than this [m/s] (above the speed the
+        detector's noise fakes between two looks).
+    still_time : float
+        How long the bar must have been still before the goal freezes [s].
+    settled_distance : float
+        How close the goal must be to the hole last seen before it freezes [m].
+    max_hover : float
+        Longest wait for a bar that keeps moving [s]; then the approach stops.
+    ramp_time : float
+        Time over which the movement pauses, or resumes, near the bar [s].
     """
 
     interval: float = 0.1
@@ -57,6 +71,11 @@ class TrackingSettings:
     lost_time: float = 0.6
     freeze_distance: float = 0.03
     match_distance: float = 0.03
+    still_speed: float = 0.01
+    still_time: float = 0.3
+    settled_distance: float = 0.0005
+    max_hover: float = 10.0
+    ramp_time: float = 0.2
 
     def __post_init__(self) -> None:
         for name, value in vars(self).items():
@@ -79,8 +98,11 @@ class GoalTracker:
         self.settings = settings
         self.goal = T_base_hole  # where the movement is carried now
         self.frozen = False
+        #: Whether the approach is to wait: near the goal, the bar not yet still.
+        self.hovering = False
         self._seen, self._seen_time = T_base_hole, time
-        self._previous: tuple[Pose, float] | None = None
+        self._moved_time = time  # the last look that saw the bar move
+        self._hovered = 0.0
         self.peak_bar_speed = 0.0
 
     def see(self, T_base_hole: Pose | None, time: float) -> None:
@@ -107,18 +129,39 @@ class GoalTracker:
                 f"the bar moves at {speed:.2f} m/s, faster than the {s.max_bar_speed:g} m/s the "
                 "robot may follow: holding"
             )
+        if speed > s.still_speed:
+            self._moved_time = time
         self._seen, self._seen_time = T_base_hole, time
 
+    @property
+    def still(self) -> bool:
+        """Whether the looks of the last `still_time` saw the bar still."""
+        return self._seen_time - self._moved_time >= self.settings.still_time
+
     def step(self, dt: float, tool: Pose) -> Pose:
-        """Move the goal towards the hole last seen over `dt` [s] (unless `tool`, the tool's
-        pose now, is within `freeze_distance` of the goal's end of the movement, which freezes
-        it); returns the goal."""
+        """Move the goal towards the hole last seen over `dt` [s]; returns the goal. Near it
+        (`tool`, the tool's pose now, within `freeze_distance`) the approach hovers until the
+        bar is still and the goal settled on it, which freezes the goal.
+
+        Raises
+        ------
+        BarLostError
+            If the approach has hovered for longer than `max_hover`.
+        """
         s = self.settings
         if self.frozen:
             return self.goal
-        if tool.distance(self.goal)[0] < s.freeze_distance:
-            self.frozen = True
-            return self.goal
+        self.hovering = tool.distance(self.goal)[0] < s.freeze_distance
+        if self.hovering:
+            if self.still and self.goal.distance(self._seen)[0] < s.settled_distance:
+                self.frozen, self.hovering = True, False
+                return self.goal
+            self._hovered += dt
+            if self._hovered > s.max_hover:
+                raise BarLostError(
+                    f"the bar has not come to rest within {s.max_hover:g} s of the robot "
+                    "reaching it: holding"
+                )
         blend = min(1.0, dt / s.time_constant)
         shift = blend * (self._seen.position - self.goal.position)
         norm = float(np.linalg.norm(shift))

@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 from hrca.dmp import PoseDMP
 from hrca.errors import InvalidInputError
 from hrca.files import refuse_same_file
-from hrca.geometry import Pose, quat_multiply
+from hrca.geometry import Pose, quat_multiply, quat_slerp
 from hrca.jsonfile import JsonDocument
 from hrca.recording import Demonstration
 from hrca.validation import unit_quaternions
@@ -64,12 +64,19 @@ class SkillPlan:
         """T_base_tool of sample `index`."""
         return Pose.trusted(self.positions[index], self.quaternions[index])
 
-    def pose_at(self, index: int, T_base_hole: Pose) -> Pose:
-        """T_base_tool of sample `index` for the hole at `T_base_hole` (where it is now)."""
+    def pose_at(self, index: float, T_base_hole: Pose) -> Pose:
+        """T_base_tool at sample `index` (between two samples: interpolated, the position
+        linearly, the orientation by slerp) for the hole at `T_base_hole` (where it is now)."""
         if self.in_hole is None:
             raise InvalidInputError("this plan was not made in a hole's frame")
         positions, quaternions = self.in_hole
-        return T_base_hole @ Pose.trusted(positions[index], quaternions[index])
+        k = int(index)
+        fraction = index - k
+        if fraction == 0.0:
+            return T_base_hole @ Pose.trusted(positions[k], quaternions[k])
+        position = (1.0 - fraction) * positions[k] + fraction * positions[k + 1]
+        quaternion = quat_slerp(quaternions[k], quaternions[k + 1], fraction)
+        return T_base_hole @ Pose.trusted(position, quaternion)
 
 
 class Skill(JsonDocument):

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import enum
 import logging
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -155,6 +155,11 @@ class TaskSettings:
     tracking : TrackingSettings, optional
         How to follow a bar that moves during the approach (None: the hole is localised once,
         in LOCALIZE).
+    verify_distance : float, optional
+        After the insertion one more frame locates the target hole: farther than this from
+        where it was when the bolt set off for it [m], the bar has moved and the insertion
+        fails (a bolt pushed down where the bar no longer is reaches its depth too); None: no
+        check.
     """
 
     pedal_timeout: float = 60.0
@@ -174,6 +179,7 @@ class TaskSettings:
     )
     search: SearchSettings | None = field(default_factory=SearchSettings)
     tracking: TrackingSettings | None = None
+    verify_distance: float | None = 0.003
 
 
 @dataclass(frozen=True)
@@ -232,6 +238,9 @@ class TaskOutcome:
         The target as the camera saw it, before the learner's correction.
     tracker : GoalTracker or None
         How the goal followed the bar, where it did.
+    verified : bool or None
+        Whether the look after the insertion saw the target hole where the bolt went (None:
+        not checked, or the frame could not locate it).
     """
 
     success: bool = False
@@ -250,6 +259,7 @@ class TaskOutcome:
     search: SearchResult | None = None
     T_base_hole_seen: Pose | None = None
     tracker: GoalTracker | None = None
+    verified: bool | None = None
 
 
 class StepFailedError(HrcaError):
@@ -412,9 +422,11 @@ class AssemblyTask:
             outcome.tracker = tracker
         next_look = robot.state().time + (s.tracking.interval if s.tracking else 0.0)
         try:
-            for k in range(len(plan)):
-                pose = plan.pose(k)
-                if tracker is not None:
+            ramp = 1.0 if s.tracking is None else robot.period / s.tracking.ramp_time
+            for k in _progress(len(plan), tracker, ramp):
+                if tracker is None:
+                    pose = plan.pose(int(k))
+                else:
                     now = robot.state().time
                     if now >= next_look and not tracker.frozen:
                         next_look = now + s.tracking.interval
@@ -452,6 +464,9 @@ class AssemblyTask:
             outcome.wrenches = np.array(wrenches).reshape(-1, 6)
         if tracker is not None:
             outcome.T_base_hole = T_base_hole  # where the bar came to rest, as followed
+        # Where the camera put the hole when the bolt set off for it, and the correction then.
+        aimed = T_base_hole
+        correction = None if self.learner is None else self.learner.correction().transform
         depth, lateral = _depth_and_lateral(robot.state().tool.position, T_base_hole)
         last = plan.pose_at(len(plan) - 1, T_base_hole)
         searched = ""
@@ -480,9 +495,52 @@ class AssemblyTask:
                 f"not inserted: tip {1e3 * depth:.1f} mm below the opening (need "
                 f"{1e3 * s.success_depth:.0f}), {1e3 * lateral:.2f} mm off the axis{searched}"
             )
+        checked = ""
+        if s.verify_distance is not None:
+            moved = self._moved_since(outcome, aimed, correction)
+            outcome.verified = None if moved is None else moved <= s.verify_distance
+            if outcome.verified is False:
+                self._back_off(T_base_hole, last)
+                raise StepFailedError(
+                    f"the bar moved: the target hole is now {1e3 * moved:.1f} mm from where "
+                    f"the bolt went (more than {1e3 * s.verify_distance:g} mm), so the bolt is "
+                    "not in it"
+                )
+            checked = "" if moved is None else "; the camera sees the hole where the bolt is"
         self._close(
-            outcome, f"inserted {1e3 * depth:.1f} mm, {1e3 * lateral:.2f} mm off axis{searched}"
+            outcome,
+            f"inserted {1e3 * depth:.1f} mm, {1e3 * lateral:.2f} mm off axis{searched}{checked}",
         )
+
+    def _moved_since(
+        self, outcome: TaskOutcome, aimed: Pose, correction: Pose | None
+    ) -> float | None:
+        """How far the target hole is, in a new frame, from `aimed` [m] (the frame corrected
+        by the learner's `correction` when the bolt set off, as `aimed` was). Where the holes
+        are numbered: the target located as in LOCALIZE (seen, or predicted from the bar while
+        the bolt hides it); where they are not but the bar is fitted: the nearest place along
+        the bar's centre line where a hole of some numbering would be. None where the frame
+        cannot tell."""
+        frame = self.camera.capture()
+        detections = self.detector(frame)
+        self.observer.frame(frame, detections, outcome.hole)
+
+        def correct(pose: Pose) -> Pose:
+            return pose if correction is None else correction @ pose
+
+        if detections.numbered and outcome.hole is not None:
+            try:
+                seen = locate_hole(detections, outcome.hole, self.settings.min_confidence)[0]
+            except UntrustedHoleError:
+                return None
+            return float(correct(seen).distance(aimed)[0])
+        bar = detections.bar
+        if bar is None or not bar.consistent or bar.T_base_bar is None:
+            return None
+        n, spacing = bar.prior.n_holes, bar.prior.hole_spacing
+        local = correct(bar.T_base_bar).inverse().transform(aimed.position)
+        slot = np.clip(np.rint(local[0] / spacing + (n - 1) / 2), -(n - 1), 2 * (n - 1))
+        return float(np.linalg.norm(local - [(slot - (n - 1) / 2) * spacing, 0.0, 0.0]))
 
     def _look_again(self, outcome: TaskOutcome, near: Pose) -> Pose | None:
         """The target hole in a new frame (corrected by the learner, as the first): where the
@@ -585,6 +643,20 @@ class AssemblyTask:
     def _close(self, outcome: TaskOutcome, message: str) -> None:
         last = outcome.log[-1]
         outcome.log[-1] = StepRecord(last.step, last.start, self.robot.state().time, message)
+
+
+def _progress(n: int, tracker: GoalTracker | None, ramp: float) -> Iterator[float]:
+    """The plan's sample index for each cycle: 0, 1, …, n − 1; while following a bar, the
+    rate slowed to a pause, and back, by `ramp` per cycle as the tracker hovers or not."""
+    if tracker is None:
+        yield from range(n)
+        return
+    phase, rate = 0.0, 1.0
+    while phase < n - 1:
+        yield phase
+        rate = min(1.0, max(0.0, rate + (-ramp if tracker.hovering else ramp)))
+        phase = min(phase + rate, n - 1.0)
+    yield float(n - 1)
 
 
 def force_over_limit(forces: list[float], settings: TaskSettings) -> str | None:

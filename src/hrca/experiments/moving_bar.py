@@ -64,11 +64,10 @@ def _trial(skill: Skill, detector: Detector, item: tuple) -> dict[str, Any]:
                 carrier.start += cell.time  # its start counts from the approach's
                 carrier.attach()
             elif isinstance(event, CycleSample):
-                if last:
-                    dt = max(event.time - last[0].time, 1e-9)
+                if last and event.state.time > last[0].state.time:
+                    moved = event.state.tool.position - last[0].state.tool.position
                     speeds.append(
-                        float(np.linalg.norm(event.command.position - last[0].command.position))
-                        / dt
+                        float(np.linalg.norm(moved)) / (event.state.time - last[0].state.time)
                     )
                 last[:] = [event]
 
@@ -90,9 +89,18 @@ def _trial(skill: Skill, detector: Detector, item: tuple) -> dict[str, Any]:
         "turned_deg": float(np.degrees(carrier.end.distance(carrier.begin)[1])),
         "final_error_mm": None if run.final_error is None else 1e3 * run.final_error,
         "peak_bar_speed_mps": None if tracker is None else tracker.peak_bar_speed,
-        "peak_command_speed_mps": max(speeds) if speeds else None,
+        "peak_command_speed_mps": _peak_speed(run.outcome.times, run.outcome.commanded),
+        "peak_tool_speed_mps": max(speeds) if speeds else None,
         "searched": run.outcome.search is not None,
     }
+
+
+def _peak_speed(times: np.ndarray, positions: np.ndarray) -> float | None:
+    """The fastest the commanded tool moved along the skill's movement [m/s] (positions
+    (N, 3) [m] at times (N,) [s]; None for fewer than two)."""
+    if len(times) < 2:
+        return None
+    return float(np.max(np.linalg.norm(np.diff(positions, axis=0), axis=1) / np.diff(times)))
 
 
 def moving_bar_experiment(
@@ -160,8 +168,8 @@ def report(results: dict[str, Any]) -> str:
         f"the robot set off; the {results['detector']} detector; the search on.",
         "",
         "| goal | in the true hole | task said done | final error median / max [mm] | "
-        "peak bar speed [m/s] | peak commanded speed [m/s] |",
-        "|---|---:|---:|---:|---:|---:|",
+        "peak bar speed [m/s] | peak commanded speed, approach [m/s] | peak tool speed [m/s] |",
+        "|---|---:|---:|---:|---:|---:|---:|",
     ]
     for tracking in (True, False):
         rows = [r for r in results["per_trial"] if r["tracking"] == tracking]
@@ -173,11 +181,15 @@ def report(results: dict[str, Any]) -> str:
         final = f"{np.median(finals):.2f} / {max(finals):.2f}" if finals else "—"
         bar = f"{max(bars):.3f}" if bars else "—"
         command = f"{max(commands):.3f}" if commands else "—"
+        tools = [r["peak_tool_speed_mps"] for r in rows if r["peak_tool_speed_mps"]]
+        tool = f"{max(tools):.3f}" if tools else "—"
         name = "follows the hole" if tracking else "seen once"
         successes = sum(r["success"] for r in rows)
         reported = sum(r["reported_success"] for r in rows)
         n = len(rows)
-        lines.append(f"| {name} | {successes}/{n} | {reported}/{n} | {final} | {bar} | {command} |")
+        lines.append(
+            f"| {name} | {successes}/{n} | {reported}/{n} | {final} | {bar} | {command} | {tool} |"
+        )
     failures = [r for r in results["per_trial"] if not r["success"] and r["tracking"]]
     lines += [
         "",
