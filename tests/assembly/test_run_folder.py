@@ -14,7 +14,11 @@ def test_a_run_folder_is_written_and_bad_places_are_named(tmp_path):
     document = json.loads((tmp_path / "a" / "run" / "run.json").read_text())
     assert (document["format"], document["message"]) == ("hrca.assembly.run", "never started")
     assert document["scene_seed"] == 3
-    assert (document["search"], document["T_base_hole_seen"]) == (None, None)
+    assert (document["search"], document["T_base_hole_seen"], document["verified"]) == (
+        None,
+        None,
+        None,
+    )
     (tmp_path / "file").write_text("keep")
     with pytest.raises(FileWriteError) as error:
         write_run(tmp_path / "file" / "run", TaskOutcome())

@@ -78,6 +78,7 @@ def run_document(outcome: TaskOutcome, extra: dict[str, Any] | None = None) -> d
         "T_base_hole": _pose(outcome.T_base_hole),
         "T_base_hole_seen": _pose(outcome.T_base_hole_seen),
         "search": None if search is None else _search(search),
+        "verified": outcome.verified,
         "final_tool_pose": _pose(outcome.final_pose),
         "hold_displacement_m": outcome.hold_displacement,
         "steps": [
