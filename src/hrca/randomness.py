@@ -41,6 +41,8 @@ class Stream(StrEnum):
     CALIBRATION = "calibration"
     #: Trial seed of the moving-bar experiment: how the worker carries the bar.
     CARRY = "carry"
+    #: Scene seed: the simulated worker's timing when its hand does the task in view.
+    WORKER = "worker"
     #: Seed of the DMP demo: its synthetic demonstration, and the new goals.
     DEMONSTRATION = "demonstration"
     GOALS = "goals"

@@ -1,4 +1,5 @@
-"""The paper's experiments: ``hrca experiment ktc|writing|generalization|detection-range``."""
+"""The paper's experiments: ``hrca experiment ktc|writing|generalization|detection-range``,
+and its future work: ``hrca experiment steps``."""
 
 from __future__ import annotations
 
@@ -229,3 +230,57 @@ def experiment_detection_range(
         )
     console.print((out / "report.md").read_text(encoding="utf-8"))
     console.print(f"Written to {out}/results.json, report.md and detection_range.png")
+
+
+@experiment_app.command("steps")
+def experiment_steps(
+    out: Annotated[Path, typer.Option(help="Folder for the results.")] = Path("out/steps"),
+    runs: Annotated[int, typer.Option(min=1, max=5000, help="Assemblies.")] = 200,
+    detector: Annotated[str, typer.Option(help="learned or classical (localisation).")] = (
+        "classical"
+    ),
+    skill_path: Annotated[
+        Path | None, typer.Option("--skill", help="Skill file (default: teach one first).")
+    ] = None,
+    test: Annotated[bool, typer.Option("--test", help="A quick check: 3 assemblies.")] = False,
+) -> None:
+    """Steps seen by the cell (no pedal): the bar placed and the parts added inferred from the
+    camera and the F/T sensor, the worker's hand in view; precision, recall, delays and false
+    triggers against the worker's own moments."""
+    import time
+
+    from hrca.assembly.skill import Skill
+    from hrca.cell.twin.teaching import demonstrate_and_learn
+    from hrca.experiments.steps import steps_experiment
+
+    runs = 3 if test else runs
+    start = time.monotonic()
+    with clean_errors():
+        if skill_path is None:
+            with console.status("teaching the demonstration (KTC, simulated worker)"):
+                skill = demonstrate_and_learn(out)
+        else:
+            skill = Skill.load(skill_path)
+        with console.status("assemblies") as status:
+
+            def progress(i, row):
+                marks = " ".join(f"{k} {v['outcome']}" for k, v in row["boundaries"].items())
+                status.update(f"run {i + 1}/{runs}: {marks}")
+
+            results = steps_experiment(skill, runs, out, detector, progress)
+    table = Table(title=f"{runs} assemblies, steps inferred from the scene")
+    for column in ("boundary", "precision", "recall", "delay median [s]", "hand in zone"):
+        table.add_column(column, justify="right")
+    for name, s in results["boundaries"].items():
+        table.add_row(
+            name,
+            "—" if s["precision"] is None else f"{100 * s['precision']:.1f} %",
+            "—" if s["recall"] is None else f"{100 * s['recall']:.1f} %",
+            "—" if s["delay_s"] is None else f"{s['delay_s']['median']:.2f}",
+            str(s["started_with_hand_in_zone"]),
+        )
+    console.print(table)
+    console.print(
+        f"{results['successes']}/{runs} assembled in {time.monotonic() - start:.0f} s. "
+        f"Written to {out}/results.json and report.md"
+    )

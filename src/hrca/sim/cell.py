@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 from hrca.devices import Clock
 from hrca.geometry import Pose, cross, quat_rotate
 from hrca.sim.arm import JOINT_NAMES, READY, ToolGeometry
+from hrca.sim.hand_body import HandGeometry
 from hrca.sim.ik import InverseKinematics
 from hrca.sim.model import BoardPlate, cell_model
 from hrca.sim.scene import Scene, sample_scene
@@ -37,15 +38,23 @@ class SimCell:
         The tool on the flange.
     board : BoardPlate, optional
         A plate in the cell (a calibration board, or a whiteboard to write on).
+    hand : HandGeometry, optional
+        A worker's forearm and hand that the camera sees (`hrca.sim.hand_body.SimHand`
+        moves it); without one the model has none.
     """
 
     def __init__(
-        self, scene: Scene, tool: ToolGeometry | None = None, board: BoardPlate | None = None
+        self,
+        scene: Scene,
+        tool: ToolGeometry | None = None,
+        board: BoardPlate | None = None,
+        hand: HandGeometry | None = None,
     ) -> None:
         self.scene = scene
         self.tool = tool or ToolGeometry()
         self.board = board
-        self.model = cell_model(scene, self.tool, board)
+        self.hand = hand
+        self.model = cell_model(scene, self.tool, board, hand)
         self.data = mujoco.MjData(self.model)
         self.ik = InverseKinematics(
             self.model, "tcp", JOINT_NAMES, self.model.jnt_range[: len(JOINT_NAMES)].copy()

@@ -14,6 +14,9 @@ all geoms; the colours of the arm, the tool and the bolt; and for the geoms that
 fingers and the bolt, contype 1, against the bar and the fixture, contype 2) the contact's
 solref and solimp.
 
+Off by default, a worker's forearm and hand (`add_hand`, `hrca.sim.hand_body`) can reach into
+the scene: capsules on a mocap body that the camera sees and nothing touches.
+
 Off by default, a flat calibration plate (`BoardPlate`) can stand in the cell for camera
 calibration: a textured, visual-only rectangle whose image `paint_board` writes into the
 compiled model before a renderer is made (MuJoCo uploads textures when it creates one).
@@ -32,6 +35,7 @@ from numpy.typing import NDArray
 from hrca.errors import InvalidInputError
 from hrca.geometry import Pose
 from hrca.sim.arm import ToolGeometry, add_actuators, add_arm, add_bolt, add_grip_weld, add_tool
+from hrca.sim.hand_body import HAND_NAME, HAND_PARKED, HandGeometry
 from hrca.sim.scene import Appearance, BarGeometry, Scene
 
 TIMESTEP = 0.001
@@ -385,17 +389,44 @@ def add_board(spec: mujoco.MjSpec, board: BoardPlate) -> mujoco.MjsBody:
     return body
 
 
+def add_hand(world: mujoco.MjsBody, hand: HandGeometry) -> mujoco.MjsBody:
+    """The mocap body HAND_NAME, a worker's forearm and hand: the capsules of
+    `hand.capsules()` (geoms named after them, of `hand.rgba`), parked at HAND_PARKED [m]
+    (base frame, pointing at the fixture) until `hrca.sim.hand_body.SimHand` moves it.
+    Visual only: its geoms collide with nothing (contype and conaffinity 0), so the robot,
+    the bolt and the bar pass through it; it has no joint, so the physics is the same with it
+    as without."""
+    body = world.add_body(
+        name=HAND_NAME, mocap=True, pos=HAND_PARKED, quat=[0.0, 0.0, 0.0, 1.0]
+    )  # turned by π about z: pointing towards the robot
+    for name, start, end, radius in hand.capsules():
+        body.add_geom(
+            name=name,
+            type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+            fromto=[*start, *end],
+            size=[radius, 0.0, 0.0],
+            rgba=hand.rgba,
+            contype=0,
+            conaffinity=0,
+        )
+    return body
+
+
 def cell_spec(
-    scene: Scene, tool: ToolGeometry | None = None, board: BoardPlate | None = None
+    scene: Scene,
+    tool: ToolGeometry | None = None,
+    board: BoardPlate | None = None,
+    hand: HandGeometry | None = None,
 ) -> mujoco.MjSpec:
     """The MuJoCo spec of the cell for `scene`, with the tool `tool` (default
-    `ToolGeometry()`) and a plate where `board` is given (without one, nothing of it is in
-    the model). Base frame = world frame: the robot base on the table top, z up.
+    `ToolGeometry()`), a plate where `board` is given and a worker's hand where `hand` is
+    given (without them, nothing of either is in the model). Base frame = world frame: the
+    robot base on the table top, z up.
 
     Bodies in this order (their ids follow it): fixture, bar, the plate, target, the arm
-    (base, link1..link6, ft_sensor, gripper), bolt; so the arm's joints are the first six of
-    qpos and qvel, then the bolt's free joint. Actuators: the six joint servos, then the six
-    Cartesian springs.
+    (base, link1..link6, ft_sensor, gripper), bolt, the hand; so the arm's joints are the
+    first six of qpos and qvel, then the bolt's free joint, and the target is mocap body 0
+    (the hand 1). Actuators: the six joint servos, then the six Cartesian springs.
     """
     tool = tool or ToolGeometry()
     look = scene.appearance
@@ -415,6 +446,8 @@ def cell_spec(
     flange = add_arm(world, classes["link"])
     add_tool(flange, tool, classes["tool"], classes["finger"])
     add_bolt(spec, world, tool, classes["peg"])
+    if hand is not None:
+        add_hand(world, hand)
     add_grip_weld(spec, tool)
     add_actuators(spec)
     add_ft_sensor(spec)
@@ -422,7 +455,10 @@ def cell_spec(
 
 
 def cell_model(
-    scene: Scene, tool: ToolGeometry | None = None, board: BoardPlate | None = None
+    scene: Scene,
+    tool: ToolGeometry | None = None,
+    board: BoardPlate | None = None,
+    hand: HandGeometry | None = None,
 ) -> mujoco.MjModel:
-    """The compiled model of `cell_spec(scene, tool, board)`."""
-    return cell_spec(scene, tool, board).compile()
+    """The compiled model of `cell_spec(scene, tool, board, hand)`."""
+    return cell_spec(scene, tool, board, hand).compile()
