@@ -72,7 +72,8 @@ class HandMotion:
     rest : tuple of float, (3,)
         The palm at rest, beside the table out of the camera's view [m].
     aside : tuple of float, (3,)
-        The palm on a second look: pulled back just out of the insertion zone [m].
+        The palm on a second look: pulled back out of the insertion zone, and more than
+        12 cm clear of it [m].
     pitch_deg : float
         How far the fingers point below the horizontal [deg].
     bar_grasp : tuple of float, (3,)
@@ -110,7 +111,7 @@ class HandMotion:
 
     shoulder: tuple[float, float, float] = (0.95, 0.20, 0.45)
     rest: tuple[float, float, float] = (0.85, 0.30, 0.22)
-    aside: tuple[float, float, float] = (0.84, 0.24, 0.30)
+    aside: tuple[float, float, float] = (0.92, 0.28, 0.30)
     pitch_deg: float = 20.0
     bar_grasp: tuple[float, float, float] = (0.085, 0.0, 0.03)
     slide_in: float = 0.05
@@ -125,8 +126,8 @@ class HandMotion:
     linger_probability: float = 0.4
     linger: tuple[float, float] = (0.3, 1.5)
     second_look_probability: float = 0.25
-    leg: float = 0.2
-    away: tuple[float, float] = (0.0, 0.1)
+    leg: float = 0.3
+    away: tuple[float, float] = (0.0, 0.2)
     retreat: tuple[float, float] = (0.6, 1.2)
 
 
