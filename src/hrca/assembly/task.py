@@ -17,8 +17,14 @@ Every failure ends in FAILED with the robot holding still and a message that say
 hole found, the chosen hole not visible (nor predictable from the bar), the target not to be
 trusted (the holes seen disagree with the bar's geometry), the goal out of reach, the force
 limit during the insertion (the robot first backs off along the axis), a pedal timeout, a
-stale or broken sensor reading. The robot is commanded every cycle while waiting, as a
-real-time link needs.
+stale or broken sensor reading, a hand in the insertion zone. The robot is commanded every
+cycle while waiting, as a real-time link needs.
+
+With a zone guard (`hrca.assembly.zone_guard.ZoneGuard`) the robot never moves with a hand
+in the insertion zone: before each movement (the insertion, the search, the release, a back
+off) the guard looks afresh, and on every cycle of it the guard's latest look counts; a hand
+there stops the robot where it is, holding, and the run ends in FAILED (no back off: that
+too would move). The worker starts again with a new run.
 """
 
 from __future__ import annotations
@@ -35,6 +41,7 @@ from hrca.assembly.correction import CalibrationLearner
 from hrca.assembly.goal_tracking import BarLostError, GoalTracker, TrackingSettings
 from hrca.assembly.search import BROKEN, HoleSearch, SearchResult, SearchSettings
 from hrca.assembly.skill import Skill
+from hrca.assembly.zone_guard import ZoneGuard
 from hrca.control.admittance import SafetyLimits
 from hrca.control.motion import straight_line
 from hrca.devices import (
@@ -55,6 +62,9 @@ from hrca.vision.detections import HoleDetections
 from hrca.vision.pipeline import Detector
 
 log = logging.getLogger(__name__)
+
+#: Why the robot stopped when the guard saw a hand.
+HAND_IN_ZONE = "a hand in the insertion zone: stopped, holding"
 
 
 class Step(enum.Enum):
@@ -283,6 +293,9 @@ class AssemblyTask:
     learner : CalibrationLearner, optional
         Kept across runs: corrects the holes the camera sees by what earlier searches found,
         and learns from this run's search (None: the camera is taken as it is).
+    guard : ZoneGuard, optional
+        Stops the robot when a hand is in the insertion zone (module docstring; None: the
+        worker's pedal press is the only word that the zone is clear).
     """
 
     def __init__(
@@ -297,8 +310,10 @@ class AssemblyTask:
         settings: TaskSettings | None = None,
         observer: TaskObserver | None = None,
         learner: CalibrationLearner | None = None,
+        guard: ZoneGuard | None = None,
     ) -> None:
         self.robot, self.sensor, self.camera, self.pedal = robot, sensor, camera, pedal
+        self.guard = guard
         self.gripper = gripper
         self.detector = detector
         self.skill = skill
@@ -401,6 +416,7 @@ class AssemblyTask:
                 f"{np.round(1000 * low).tolist()}–{np.round(1000 * high).tolist()} mm at "
                 f"{np.round(where).tolist()} mm"
             )
+        self._clear_to_move()
         robot.set_mode(RobotMode.STIFFNESS, np.asarray(s.stiffness))
         self.sensor.tare(20)  # forces below are contact forces (the tool's weight tared)
         times, commanded, measured, wrenches = [], [], [], []
@@ -423,12 +439,12 @@ class AssemblyTask:
                     pose = plan.pose_at(k, T_base_hole)
                 state = robot.command(pose)
                 wrench = self.sensor.read()
-                self.observer.cycle(state, pose, wrench)
                 values = wrench.as_array()
                 times.append(state.time)
                 commanded.append(pose.position)
                 measured.append(state.tool.position)
                 wrenches.append(values)
+                self._cycle(state, pose, wrench)
                 if wrench.broken:
                     self.observer.stopped(BROKEN)
                     raise StepFailedError(BROKEN)
@@ -456,7 +472,8 @@ class AssemblyTask:
         last = plan.pose_at(len(plan) - 1, T_base_hole)
         searched = ""
         if depth < s.success_depth and s.search is not None:
-            search = HoleSearch(robot, self.sensor, T_base_hole, s.search, self.observer.cycle)
+            self._clear_to_move()
+            search = HoleSearch(robot, self.sensor, T_base_hole, s.search, self._cycle)
             result = search.run(-self.skill.T_hole_tool.position[2])
             outcome.search = result
             last = search.last_command or last
@@ -524,6 +541,7 @@ class AssemblyTask:
         self._close(outcome, f"held; the bolt moved {1e3 * farthest:.3f} mm at most")
 
     def _release(self, outcome: TaskOutcome) -> None:
+        self._clear_to_move()
         if self.gripper is not None:
             self.gripper.release()
         assert outcome.T_base_hole is not None
@@ -567,6 +585,7 @@ class AssemblyTask:
         tool = self.robot.state().tool
         up = quat_rotate(T_base_hole.quaternion, [0.0, 0.0, self.settings.back_off])
         goal = Pose(tool.position + up, tool.quaternion)
+        self._clear_to_move()
         try:
             self._follow(straight_line(commanded, goal, 0.02, self.robot.period))
         except UnreachablePoseError:
@@ -574,7 +593,25 @@ class AssemblyTask:
 
     def _follow(self, poses: list[Pose]) -> None:
         for pose in poses:
-            self.observer.cycle(self.robot.command(pose), pose, None)
+            self._cycle(self.robot.command(pose), pose, None)
+
+    def _cycle(self, state: RobotState, command: Pose, wrench: Wrench | None) -> None:
+        """A cycle of a movement: reported, then the guard's latest look (the cycle's pose
+        told first, so that the guard knows where the tool is)."""
+        self.observer.cycle(state, command, wrench)
+        if self.guard is not None and self.guard.hand_in_zone():
+            self._stop_for_hand()
+
+    def _clear_to_move(self) -> None:
+        """Before a movement: the guard looks afresh; a hand in the zone stops the run."""
+        if self.guard is not None and self.guard.hand_in_zone(fresh=True):
+            self._stop_for_hand()
+
+    def _stop_for_hand(self) -> None:
+        """Hold where the tool is and end the run: a hand is in the zone."""
+        self.robot.hold()
+        self.observer.stopped(HAND_IN_ZONE)
+        raise StepFailedError(HAND_IN_ZONE)
 
     def _enter(self, outcome: TaskOutcome, step: Step) -> None:
         outcome.step = step

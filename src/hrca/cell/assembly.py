@@ -1,5 +1,6 @@
 """An assembly session: the collaborative task (`hrca.assembly.task`) on a cell's devices, real
-or twin, publishing what happens as events (`hrca.cell.events`)."""
+or twin, publishing what happens as events (`hrca.cell.events`); its steps from the pedal
+(the default) or seen by the cell itself (`hrca.cell.scene_steps`, the pedal overriding)."""
 
 from __future__ import annotations
 
@@ -17,7 +18,8 @@ from hrca.cell.events import (
     SessionEnded,
     StepChanged,
 )
-from hrca.devices import RGBDFrame, RobotState, Wrench
+from hrca.cell.scene_steps import SceneStepSettings, SceneStepSignal
+from hrca.devices import RGBDFrame, RobotState, StepSignal, Wrench
 from hrca.errors import HrcaError
 from hrca.geometry import Pose
 from hrca.vision.detections import HoleDetections
@@ -62,6 +64,16 @@ class AssemblySession:
         Where to publish (a new bus by default); subscribe before `run`.
     learner : CalibrationLearner, optional
         Corrects the camera by what the searches found, over runs (`AssemblyTask`).
+    scene_steps : SceneStepSettings, optional
+        See the steps in the scene instead of waiting for the pedal: a `SceneStepSignal`
+        with these settings on the cell's camera, F/T sensor and clock, following the
+        session's events, the pedal overriding; it is also the task's zone guard (a hand in
+        the insertion zone stops the robot). None (the default): the pedal alone.
+
+    Attributes
+    ----------
+    signal : StepSignal
+        What the task waits on: the pedal, or the scene signal.
 
     Raises
     ------
@@ -77,22 +89,32 @@ class AssemblySession:
         settings: TaskSettings | None = None,
         events: EventBus | None = None,
         learner: CalibrationLearner | None = None,
+        scene_steps: SceneStepSettings | None = None,
     ) -> None:
         if devices.camera is None or devices.pedal is None:
             raise HrcaError("assembling needs a camera and a pedal; the cell lacks one")
         self.devices = devices
         self.events = events or EventBus()
+        self.signal: StepSignal = devices.pedal
+        guard = None
+        if scene_steps is not None:
+            guard = SceneStepSignal(
+                devices.camera, devices.sensor, devices.clock, devices.pedal, settings=scene_steps
+            )
+            self.events.subscribe(guard.on_event)
+            self.signal = guard
         self.task = AssemblyTask(
             devices.robot,
             devices.sensor,
             devices.camera,
-            devices.pedal,
+            self.signal,
             detector,
             skill,
             devices.gripper,
             settings,
             _Publisher(self.events, devices),
             learner,
+            guard,
         )
 
     def run(self, hole: int | None = None, rng: np.random.Generator | None = None) -> TaskOutcome:

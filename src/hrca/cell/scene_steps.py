@@ -16,7 +16,8 @@ is), and gives a `StepEvent` when
 
 A hand in the zone: the depth image's points (from the camera's extrinsics) inside the
 insertion zone, a box above the bar in the base frame, and outside the robot's tool (a few
-cylinders along the tool's axis, where the tool is now). The scene without a hand has
+cylinders along the tool's axis, where the tool is now, and the bolt where the tool let go of
+it). The scene without a hand has
 nothing in the zone but the tool, so every such point is closer to the camera than the
 scene without a hand would be there; `occupied_pixels` of them (on the image subsampled by
 `pixel_stride`) make the zone occupied. Until the tool's pose is known the tool is not left
@@ -27,6 +28,11 @@ The camera is slower than the control cycle: a frame is captured at most every
 at a fresh frame, so what it says about the zone is never older than that cycle. The F/T
 sensor is read on every poll. A pedal press (the `pedal` given) is a step at once, hand or
 not: the worker's explicit word.
+
+The signal is also the task's zone guard (`hrca.assembly.zone_guard.ZoneGuard`): while the
+robot moves it looks at the zone at the same rate, the tool left out where the last control
+cycle put it, and a hand there stops the robot (`AssemblyTask`); so a press with a hand in
+the zone ends the run holding, before the robot has moved.
 
 All poses in the robot base frame, wrenches in the sensor frame, SI units.
 """
@@ -41,6 +47,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hrca.assembly.task import Step
+from hrca.assembly.zone_guard import ZoneGuard
 from hrca.cell.events import CycleSample, Event, StepChanged
 from hrca.devices import (
     CameraIntrinsics,
@@ -83,8 +90,13 @@ class SceneStepSettings:
     tool_envelope : tuple of (float, float, float)
         The robot's tool as the camera sees it: cylinders about the tool's z axis, each from
         z0 to z1 along it (tool frame: 0 at the bolt's tip, z out of the tool) with radius
-        r, (z0, z1, r) [m]. The default holds the bolt and the fingers, then the gripper,
-        the F/T sensor, the flange and the wrist.
+        r, (z0, z1, r) [m]. The default holds the bolt and the fingers, then the gripper
+        (from 1 cm below its lower face, which the depth noise spreads), the F/T sensor, the
+        flange and the wrist.
+    bolt_envelope : tuple of float, (3,)
+        The bolt as a cylinder (z0, z1, r) in the tool frame while the tool holds it [m]:
+        once the task has let go of it (RELEASE), it stays where the tool left it and is
+        left out there too.
     occupied_pixels : int
         This many points in the zone (on the subsampled image) make it occupied.
     pixel_stride : int
@@ -115,8 +127,9 @@ class SceneStepSettings:
     margin: float = 0.12
     tool_envelope: tuple[tuple[float, float, float], ...] = (
         (-0.085, 0.01, 0.02),
-        (-0.33, -0.085, 0.07),
+        (-0.33, -0.075, 0.07),
     )
+    bolt_envelope: tuple[float, float, float] = (-0.05, 0.01, 0.012)
     occupied_pixels: int = 25
     pixel_stride: int = 2
     clear_time: float = 0.5
@@ -153,7 +166,7 @@ class SceneStepSettings:
                 f"the insertion zone must be two corners (3,) with low < high, got "
                 f"{self.zone_low!r} and {self.zone_high!r}"
             )
-        for cylinder in self.tool_envelope:
+        for cylinder in (*self.tool_envelope, self.bolt_envelope):
             if len(cylinder) != 3 or not cylinder[0] < cylinder[1] or not cylinder[2] > 0.0:
                 raise InvalidInputError(
                     f"a tool envelope cylinder is (z0, z1, r) with z0 < z1 and r > 0 [m], got "
@@ -185,8 +198,10 @@ class ZoneWatch:
         self._rays = np.zeros((0, 0, 3))
         self._near = self._far = np.zeros((0, 0))
 
-    def count(self, frame: RGBDFrame, T_base_tool: Pose | None = None) -> int:
-        """How many points of `frame` are in the zone and outside the tool.
+    def count(
+        self, frame: RGBDFrame, T_base_tool: Pose | None = None, T_base_bolt: Pose | None = None
+    ) -> int:
+        """How many points of `frame` are in the zone, outside the tool and the bolt let go.
 
         Parameters
         ----------
@@ -194,13 +209,16 @@ class ZoneWatch:
             A frame with depth [m] and its extrinsics (T_base_camera).
         T_base_tool : Pose, optional
             Where the tool is (None: unknown, nothing left out).
+        T_base_bolt : Pose, optional
+            Where the tool let go of the bolt (None: it holds it, or there is none): the
+            `bolt_envelope` there is left out.
 
         Returns
         -------
         int
             The number of valid depth pixels (of those looked at: every `pixel_stride`-th,
             within the image window the zone projects to) whose point is in the zone and
-            outside the tool's envelope.
+            outside the tool's envelope (and the bolt's, where it was let go).
 
         Raises
         ------
@@ -216,15 +234,15 @@ class ZoneWatch:
             self._look(frame.intrinsics, T)
         depth = frame.depth[self._window]
         inside = (depth > 0.0) & (depth >= self._near) & (depth <= self._far)
-        if T_base_tool is None or not inside.any():
+        if (T_base_tool is None and T_base_bolt is None) or not inside.any():
             return int(np.count_nonzero(inside))
         points = T.position + self._rays[inside] * depth[inside, None].astype(np.float64)
-        local = T_base_tool.inverse().transform(points)
-        radial = np.hypot(local[:, 0], local[:, 1])
-        tool = np.zeros(len(points), dtype=bool)
-        for z0, z1, radius in self.settings.tool_envelope:
-            tool |= (local[:, 2] >= z0) & (local[:, 2] <= z1) & (radial <= radius)
-        return int(np.count_nonzero(~tool))
+        robot = np.zeros(len(points), dtype=bool)
+        if T_base_tool is not None:
+            robot |= _in_cylinders(T_base_tool, points, self.settings.tool_envelope)
+        if T_base_bolt is not None:
+            robot |= _in_cylinders(T_base_bolt, points, (self.settings.bolt_envelope,))
+        return int(np.count_nonzero(~robot))
 
     def _look(self, intrinsics: CameraIntrinsics, T_base_camera: Pose) -> None:
         """For a camera pose: the image window (rows, columns, subsampled) in which the zone
@@ -256,6 +274,19 @@ class ZoneWatch:
         self._far = leave.min(axis=-1).astype(np.float32)
 
 
+def _in_cylinders(
+    T_base_frame: Pose, points: NDArray, cylinders: tuple[tuple[float, float, float], ...]
+) -> NDArray:
+    """Which base-frame points (N, 3) [m] lie in any of the cylinders (z0, z1, r) [m] about
+    the z axis of the frame at `T_base_frame`; (N,) bool."""
+    local = T_base_frame.inverse().transform(points)
+    radial = np.hypot(local[:, 0], local[:, 1])
+    inside = np.zeros(len(points), dtype=bool)
+    for z0, z1, radius in cylinders:
+        inside |= (local[:, 2] >= z0) & (local[:, 2] <= z1) & (radial <= radius)
+    return inside
+
+
 def bar_holes(detections: HoleDetections, settings: SceneStepSettings) -> dict[int, NDArray] | None:
     """The holes of the bar in the gripper, if it is there.
 
@@ -280,9 +311,9 @@ def bar_holes(detections: HoleDetections, settings: SceneStepSettings) -> dict[i
     return holes if len(holes) >= settings.min_holes else None
 
 
-class SceneStepSignal(StepSignal):
+class SceneStepSignal(StepSignal, ZoneGuard):
     """The steps of the assembly seen by the camera and felt by the F/T sensor; a pedal
-    press overrides.
+    press overrides. Also the guard that stops the robot for a hand in the zone.
 
     Parameters
     ----------
@@ -302,7 +333,8 @@ class SceneStepSignal(StepSignal):
     Attributes
     ----------
     occupied : bool or None
-        Whether the last frame saw a hand in the zone (None: no frame yet in this step).
+        Whether the last frame saw a hand in the zone (None: no frame yet since the step
+        changed).
     trigger : str or None
         What gave the last step: "pedal" or "scene".
     frames : int
@@ -329,6 +361,7 @@ class SceneStepSignal(StepSignal):
         )  # the bolt's axis in the sensor frame
         self._zone = ZoneWatch(self.settings)
         self._tool: Pose | None = None
+        self._bolt: Pose | None = None  # where the tool let go of the bolt
         self._step: Step | None = None
         self._reset()
 
@@ -368,6 +401,10 @@ class SceneStepSignal(StepSignal):
             self._tool = event.state.tool
         elif isinstance(event, StepChanged) and event.session == "assembly":
             step = Step(event.step)
+            if step is Step.RELEASE:
+                self._bolt = self._tool
+            elif step is Step.WAIT_FOR_BAR:
+                self._bolt = None
             self._step = step if step in (Step.WAIT_FOR_BAR, Step.HOLD) else None
             self._reset()
 
@@ -390,10 +427,7 @@ class SceneStepSignal(StepSignal):
             self._feel(now)
         if now - self._last_frame < self.settings.frame_period:
             return None
-        self._last_frame = now
-        frame = self.camera.capture()
-        self.frames += 1
-        self.occupied = self._zone.count(frame, self._tool) >= self.settings.occupied_pixels
+        frame = self._look(now)
         if self._step is Step.WAIT_FOR_BAR:
             since = self._see_bar(frame, now)
         else:
@@ -409,6 +443,33 @@ class SceneStepSignal(StepSignal):
         self.trigger = "scene"
         self._reset()
         return StepEvent(now)
+
+    def hand_in_zone(self, fresh: bool = False) -> bool:
+        """Whether a hand is in the zone: from a new frame if the last is `frame_period` old
+        (or `fresh`), else from the last.
+
+        Parameters
+        ----------
+        fresh : bool
+            Capture a new frame now, whatever the rate.
+
+        Returns
+        -------
+        bool
+        """
+        now = self.clock.now()
+        if fresh or self.occupied is None or now - self._last_frame >= self.settings.frame_period:
+            self._look(now)
+        return bool(self.occupied)
+
+    def _look(self, now: float) -> RGBDFrame:
+        """Capture a frame and see whether a hand is in the zone."""
+        self._last_frame = now
+        frame = self.camera.capture()
+        self.frames += 1
+        count = self._zone.count(frame, self._tool, self._bolt)
+        self.occupied = count >= self.settings.occupied_pixels
+        return frame
 
     def _see_bar(self, frame: RGBDFrame, now: float) -> float | None:
         """WAIT_FOR_BAR on a new frame: since when the bar is still and the zone clear."""

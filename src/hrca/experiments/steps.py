@@ -11,19 +11,21 @@ when it comes within `WINDOW` after the true moment; one before it is a false tr
 (early), one after the window is late (a false trigger and a miss); none at all (the task
 timed out) is a miss. Above all, the robot must never start (leave WAIT_FOR_BAR or HOLD)
 while the hand is in the zone: the hand's clearance from the zone is taken at that moment.
+The signal also guards the robot's movements (`hrca.assembly.zone_guard`); the worker never
+reaches in while the robot moves, so a stop for a hand here is a false alarm (the robot's
+own tool or the bolt taken for a hand), counted as `stopped_for_hand`.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from hrca.assembly.skill import Skill
-from hrca.assembly.task import TaskSettings
+from hrca.assembly.task import HAND_IN_ZONE, TaskSettings
 from hrca.cell.assembly import AssemblySession
 from hrca.cell.events import Event, EventBus, StepChanged
 from hrca.cell.scene_steps import SceneStepSettings, SceneStepSignal
@@ -99,16 +101,16 @@ def run_with_scene_steps(
     camera.noise, camera.segmentation = D435_NOISE, False
     hand = SimHand(cell)
     worker = SimulatedWorker(cell, pedal, hand=hand, rng=stream(seed, Stream.WORKER))
-    signal = SceneStepSignal(camera, devices.sensor, devices.clock, pedal, settings=settings)
     watch = _Watch(hand, settings)
     bus = EventBus()
-    bus.subscribe(signal.on_event)
     bus.subscribe(watch)
     bus.subscribe(lambda e: worker.on_step(e.step) if isinstance(e, StepChanged) else None)
     task = TaskSettings(pedal_timeout=STEP_TIMEOUT)
-    with replace(devices, pedal=signal) as cell_devices:
-        session = AssemblySession(cell_devices, detector, skill, task, bus)
+    with devices:
+        session = AssemblySession(devices, detector, skill, task, bus, scene_steps=settings)
         outcome = session.run(None, stream(seed, Stream.HOLE_CHOICE))
+    signal = session.signal
+    assert isinstance(signal, SceneStepSignal)
     entered = {step: time for step, time, _ in watch.steps}
     boundaries = {}
     for name, waits_in, goes_on in BOUNDARIES:
@@ -127,6 +129,7 @@ def run_with_scene_steps(
         "success": outcome.success,
         "message": outcome.message,
         "frames": signal.frames,
+        "stopped_for_hand": outcome.message.endswith(HAND_IN_ZONE),
         "boundaries": boundaries,
     }
 
@@ -238,31 +241,41 @@ def steps_experiment(
     -------
     dict
         The results, also written to DIR/results.json (format ``hrca.experiment.steps``),
-        with DIR/report.md.
+        with DIR/report.md; both are written again after every run (`runs` says how many
+        are done), so that a long experiment stopped early keeps what it did.
     """
     settings = settings or SceneStepSettings()
     out_dir.mkdir(parents=True, exist_ok=True)
     find_holes = make_detector(detector)
     rows: list[dict[str, Any]] = []
+    results: dict[str, Any] = {}
     for i, seed in enumerate(range(FIRST_TRIAL_SEED, FIRST_TRIAL_SEED + runs)):
         rows.append(run_with_scene_steps(skill, seed, find_holes, settings))
+        results = _results(rows, detector, settings)
+        write_json(out_dir / "results.json", results)
+        (out_dir / "report.md").write_text(report(results), encoding="utf-8")
         if progress is not None:
             progress(i, rows[-1])
-    results = {
+    return results
+
+
+def _results(
+    rows: list[dict[str, Any]], detector: str, settings: SceneStepSettings
+) -> dict[str, Any]:
+    """The results of the runs done so far (docs/file-formats.md)."""
+    return {
         "format": "hrca.experiment.steps",
         "version": 1,
         "detector": detector,
-        "runs": runs,
+        "runs": len(rows),
         "successes": sum(row["success"] for row in rows),
+        "stopped_for_hand": sum(row["stopped_for_hand"] for row in rows),
         "window_s": WINDOW,
         "step_timeout_s": STEP_TIMEOUT,
         "settings": _settings_record(settings),
         "boundaries": summarize(rows),
         "per_run": rows,
     }
-    write_json(out_dir / "results.json", results)
-    (out_dir / "report.md").write_text(report(results), encoding="utf-8")
-    return results
 
 
 def _settings_record(settings: SceneStepSettings) -> dict[str, Any]:
@@ -280,7 +293,9 @@ def report(results: dict[str, Any]) -> str:
         "",
         f"{results['runs']} assemblies in the MuJoCo twin, the steps inferred from the camera "
         f"and the F/T sensor, the worker's hand in view with random timing; "
-        f"{results['successes']}/{results['runs']} assembled. A boundary is a hit within "
+        f"{results['successes']}/{results['runs']} assembled, "
+        f"{results['stopped_for_hand']} stopped for a hand while the robot moved. "
+        f"A boundary is a hit within "
         f"{results['window_s']:g} s after the true moment (the worker done and its hand out "
         "of the insertion zone), not before it.",
         "",

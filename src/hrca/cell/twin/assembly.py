@@ -1,7 +1,8 @@
 """One assembly in the MuJoCo twin, through the same `AssemblySession` as on the real cell: a
-randomised bar placement, the simulated worker on the pedal and the parts, the simulated
-camera and the chosen detector in the loop, and the ground truth to score the run against
-(never given to the task)."""
+randomised bar placement, the simulated worker on the pedal and the parts (or, with the steps
+seen by the cell, its hand in view and no pedal), the simulated camera and the chosen
+detector in the loop, and the ground truth to score the run against (never given to the
+task)."""
 
 from __future__ import annotations
 
@@ -16,11 +17,13 @@ from hrca.assembly.skill import Skill
 from hrca.assembly.task import TaskOutcome, TaskSettings
 from hrca.cell.assembly import AssemblySession
 from hrca.cell.events import EventBus, StepChanged
+from hrca.cell.scene_steps import SceneStepSettings
 from hrca.cell.twin.devices import twin_devices
 from hrca.geometry import Pose, quat_rotate
 from hrca.randomness import Stream, stream
 from hrca.sim.carry import hole_poses_now
 from hrca.sim.cell import SimCell
+from hrca.sim.hand_body import HandGeometry, SimHand
 from hrca.sim.pedal import SimStepSignal
 from hrca.sim.scene import BarGeometry, PlacementRanges, sample_scene
 from hrca.sim.worker import SimulatedWorker
@@ -68,6 +71,7 @@ def assemble_in_twin(
     calibration_error: Pose | None = None,
     learner: CalibrationLearner | None = None,
     scenario: Callable[[SimCell, EventBus], None] | None = None,
+    scene_steps: SceneStepSettings | None = None,
 ) -> TwinRun:
     """Place the bar from `seed` (within `ranges`), run an `AssemblySession` for `hole` (None:
     at random, drawn from the seed) with the simulated worker listening to its steps, and
@@ -77,14 +81,21 @@ def assemble_in_twin(
     clearance); `calibration_error` puts the camera's extrinsic calibration off; `learner`
     corrects it by what searches found, kept across runs; `scenario(cell, events)` sets up
     whatever else happens in the cell during the run (e.g. a worker carrying the bar), before
-    it starts. The score is against where the bar is at the end."""
+    it starts. With `scene_steps` the cell sees the steps for itself (`AssemblySession`): the
+    twin has the worker's hand, which carries the bar in and adds the parts in the camera's
+    view, its timing from the worker's stream of the seed, and presses no pedal. The score is
+    against where the bar is at the end."""
     scene = sample_scene(seed, ranges, bar)
-    cell = SimCell(scene)
+    cell = SimCell(scene, hand=None if scene_steps is None else HandGeometry())
     devices = twin_devices(cell, seed, calibration_error=calibration_error)
     with devices:
         assert isinstance(devices.pedal, SimStepSignal)
-        worker = SimulatedWorker(cell, devices.pedal)
-        session = AssemblySession(devices, detector, skill, settings, events, learner)
+        if scene_steps is None:
+            worker = SimulatedWorker(cell, devices.pedal)
+        else:
+            hand, rng = SimHand(cell), stream(seed, Stream.WORKER)
+            worker = SimulatedWorker(cell, devices.pedal, hand=hand, rng=rng)
+        session = AssemblySession(devices, detector, skill, settings, events, learner, scene_steps)
         session.events.subscribe(
             lambda event: worker.on_step(event.step) if isinstance(event, StepChanged) else None
         )
