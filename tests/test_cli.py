@@ -49,6 +49,12 @@ def test_lasa_unknown_shape_fails_cleanly():
     assert "no shape 'Circle'" in result.output
 
 
+def test_an_unknown_step_signal_fails_cleanly(tmp_path):
+    result = runner.invoke(app, ["demo", "--out", str(tmp_path), "--steps", "voice"])
+    assert result.exit_code == 1
+    assert "--steps must be pedal or scene, got 'voice'" in result.output
+
+
 def test_demo_into_a_file_instead_of_a_folder_fails_cleanly(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("")

@@ -337,6 +337,45 @@ def test_outside_the_waiting_steps_it_is_only_the_pedal():
     assert rig.run(1.0) is None  # another session's steps are not the assembly's
 
 
+def test_the_guard_looks_at_the_cameras_rate_or_at_once_when_asked():
+    rig = Rig()
+    rig.enter("insert")
+    assert not rig.signal.hand_in_zone()
+    assert rig.camera.captures == 1
+    rig.camera.depth = with_patch(table(), 0.5, 0.0, 0.18, half=8)  # a hand reaches in
+    rig.clock.sleep(0.02)
+    assert not rig.signal.hand_in_zone()  # the last look is not yet a frame period old
+    assert rig.camera.captures == 1
+    assert rig.signal.hand_in_zone(fresh=True)
+    rig.clock.sleep(0.05)
+    rig.camera.depth = table()  # and is gone
+    assert not rig.signal.hand_in_zone()
+    assert rig.camera.captures == 3
+
+
+def test_the_bolt_let_go_is_not_a_hand():
+    """Once the tool has let go (RELEASE) and withdraws, the bolt it left in the bar is
+    left out where the tool was; a hand beside it still counts."""
+    rig = Rig(SceneStepSettings(pixel_stride=1, occupied_pixels=1))
+    at_bar = Pose([0.5, 0.0, 0.12], [0.0, 1.0, 0.0, 0.0])  # the tip in the hole, z down
+    up = Pose([0.5, 0.0, 0.20], [0.0, 1.0, 0.0, 0.0])  # withdrawn 8 cm
+    bolt = with_patch(table(), 0.5, 0.0, 0.15, half=1)  # its head, 3 cm above the tip
+    rig.camera.depth = bolt
+    for step, tool, seen in (("hold", at_bar, False), ("release", at_bar, False)):
+        held = RobotState(rig.clock.now(), tool, np.zeros(6), np.zeros(6))
+        rig.signal.on_event(CycleSample(rig.clock.now(), held, tool))
+        rig.enter(step)
+        assert rig.signal.hand_in_zone(fresh=True) is seen
+    withdrawn = RobotState(rig.clock.now(), up, np.zeros(6), np.zeros(6))
+    rig.signal.on_event(CycleSample(rig.clock.now(), withdrawn, up))
+    assert not rig.signal.hand_in_zone(fresh=True)
+    rig.camera.depth = with_patch(bolt, 0.6, 0.0, 0.2, half=1)
+    assert rig.signal.hand_in_zone(fresh=True)
+    rig.enter("wait_for_bar")  # a new run: no bolt left there any more
+    rig.camera.depth = bolt
+    assert rig.signal.hand_in_zone(fresh=True)
+
+
 def test_hold_needs_the_push_and_the_twist_then_quiet():
     rig = Rig()
     rig.enter("hold")

@@ -30,6 +30,24 @@ def test_a_full_run_from_pedal_to_release(skill):
     assert all(r.end >= r.start for r in out.log)
 
 
+def test_with_the_steps_seen_by_the_cell_the_worker_needs_no_pedal(skill):
+    """The worker's hand carries the bar in and adds the parts in view, pressing nothing; the
+    scene signal moves the task on, and the guard never stops the robot for its own tool."""
+    from hrca.cell.events import EventBus, SafetyStop, StepChanged
+    from hrca.cell.scene_steps import SceneStepSettings
+
+    events, seen = EventBus(), []
+    events.subscribe(seen.append)
+    run = assemble_in_twin(
+        skill, 11, VISION, hole=1, events=events, scene_steps=SceneStepSettings()
+    )
+    assert run.outcome.success, run.outcome.message
+    assert run.in_true_hole
+    steps = [e.step for e in seen if isinstance(e, StepChanged)]
+    assert steps == ["wait_for_bar", "localize", "insert", "hold", "release", "done"]
+    assert not any(isinstance(e, SafetyStop) for e in seen)
+
+
 @pytest.mark.parametrize("yaw", [-30.0, 30.0])
 def test_a_bar_turned_30_degrees_is_still_assembled_along_the_hole_axis(skill, yaw):
     ranges = PlacementRanges(yaw_deg=(yaw, yaw))

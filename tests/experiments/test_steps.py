@@ -58,6 +58,7 @@ def test_test_mode_assembles_with_the_steps_seen_and_writes_the_files(skill, tmp
     assert (results["format"], results["version"]) == ("hrca.experiment.steps", 1)
     assert results["runs"] == 3
     assert results["successes"] == 3
+    assert results["stopped_for_hand"] == 0  # the guard never took the tool for a hand
     for name in ("bar_placed", "parts_added"):
         s = results["boundaries"][name]
         assert (s["true"], s["hits"], s["precision"], s["recall"]) == (3, 3, 1.0, 1.0)

@@ -15,6 +15,7 @@ from hrca.cell.assembly import AssemblySession
 from hrca.cell.config import CellConfig
 from hrca.cell.devices import CellDevices, build_controller, build_devices
 from hrca.cell.events import EventBus, Message
+from hrca.cell.scene_steps import SceneStepSettings
 from hrca.cell.teaching import TeachingSession
 from hrca.control.teaching import TeachingOutcome
 from hrca.devices import Clock
@@ -79,10 +80,13 @@ def assemble_on_cell(
     events: EventBus | None = None,
     clock: Clock | None = None,
     learner: CalibrationLearner | None = None,
+    scene_steps: SceneStepSettings | None = None,
 ) -> TaskOutcome:
     """One assembly on the cell of `config` (`AssemblySession`): pedal, localise, insert,
     hold, release; the target `hole`, or one of those found (None); `learner` corrects the
-    camera by what earlier searches found, and learns from this run's.
+    camera by what earlier searches found, and learns from this run's. With `scene_steps`
+    the cell sees the steps for itself (the pedal overriding) and a hand in the insertion
+    zone stops the robot (`hrca.cell.scene_steps`).
 
     Raises
     ------
@@ -90,6 +94,6 @@ def assemble_on_cell(
         If the cell lacks a camera or a pedal, or a device cannot be connected.
     """
     devices = build_devices(config, clock)
-    session = AssemblySession(devices, detector, skill, settings, events, learner)
+    session = AssemblySession(devices, detector, skill, settings, events, learner, scene_steps)
     with devices:
         return session.run(hole, np.random.default_rng())

@@ -7,7 +7,7 @@ import contextlib
 import logging
 from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 from rich.console import Console
@@ -17,9 +17,30 @@ from hrca import __version__
 from hrca.errors import HrcaError, InvalidInputError
 from hrca.validation import float_in
 
+if TYPE_CHECKING:
+    from hrca.cell.scene_steps import SceneStepSettings
+
 #: The options every command that can drive the real cell takes.
 Backend = Annotated[str, typer.Option(help="sim (the MuJoCo twin) or melfa (the real cell).")]
 CellFile = Annotated[Path | None, typer.Option(help="Cell file (TOML) for --backend melfa.")]
+Steps = Annotated[
+    str,
+    typer.Option(
+        help="pedal (the worker presses it) or scene (seen by the camera and the F/T sensor; "
+        "the pedal still overrides, a hand in the insertion zone stops the robot)."
+    ),
+]
+
+
+def scene_steps(steps: str) -> SceneStepSettings | None:
+    """The `AssemblySession` option for `--steps`: None for the pedal, the scene signal's
+    default settings for the scene; an HrcaError for anything else."""
+    from hrca.cell.scene_steps import SceneStepSettings
+
+    if steps not in ("pedal", "scene"):
+        raise HrcaError(f"--steps must be pedal or scene, got {steps!r}")
+    return SceneStepSettings() if steps == "scene" else None
+
 
 app = typer.Typer(
     help="hrca: human-robot collaborative assembly by imitation learning and force control.",

@@ -14,12 +14,14 @@ from rich.text import Text
 from hrca.cli.app import (
     Backend,
     CellFile,
+    Steps,
     app,
     checked,
     clean_errors,
     console,
     live_duration,
     print_error,
+    scene_steps,
 )
 from hrca.cli.tables import twin_table
 from hrca.errors import HrcaError
@@ -35,15 +37,18 @@ def demo(
         str, typer.Option(help="learned (shipped model) or classical.")
     ] = "learned",
     seed: Annotated[int, typer.Option(min=0, help="First scene seed of the runs.")] = 1,
+    steps: Steps = "pedal",
 ) -> None:
     """The whole story in the twin: teach once with the KTC, learn the skill, then assemble
-    with the bar placed at random and a random hole, the camera and the pedal in the loop."""
+    with the bar placed at random and a random hole, the camera and the pedal in the loop
+    (with --steps scene: the worker's hand in view, the steps seen by the cell)."""
     from hrca.assembly.run_folder import write_run
     from hrca.cell.twin.assembly import assemble_in_twin
     from hrca.cell.twin.teaching import demonstrate_and_learn
     from hrca.vision.pipeline import make_detector
 
     with clean_errors():
+        settings = scene_steps(steps)
         with console.status("1/3 teaching: the simulated worker guides the robot (KTC)"):
             skill = demonstrate_and_learn(out)
         console.print(
@@ -56,7 +61,7 @@ def demo(
         with console.status("3/3 assembling") as status:
             for i in range(runs):
                 status.update(f"3/3 assembling: run {i + 1} of {runs}")
-                run = assemble_in_twin(skill, seed + i, find_holes)
+                run = assemble_in_twin(skill, seed + i, find_holes, scene_steps=settings)
                 write_run(out / f"run_{i}", run.outcome, {"scene_seed": run.seed})
                 done.append(run)
     console.print(twin_table(f"{runs} assemblies in the twin ({detector} detector)", done))
@@ -113,8 +118,10 @@ def assemble(
     joint_fit: Annotated[
         bool, typer.Option(help="Fit the holes jointly to the cell's bar (else each alone).")
     ] = True,
+    steps: Steps = "pedal",
 ) -> None:
-    """One assembly: pedal, localise, insert, hold, release."""
+    """One assembly: pedal, localise, insert, hold, release (with --steps scene the cell sees
+    the steps for itself; in the twin the worker's hand is then in view)."""
     from hrca.assembly.correction import CalibrationLearner
     from hrca.assembly.run_folder import write_run
     from hrca.assembly.skill import Skill
@@ -128,6 +135,7 @@ def assemble(
             raise HrcaError("--backend melfa needs --config cell.toml")
         if hole != "random" and hole not in ("0", "1", "2"):
             raise HrcaError(f"hole must be 0, 1, 2 or random, got {hole!r}")
+        settings = scene_steps(steps)
         skill = Skill.load(skill_path)
         target = None if hole == "random" else int(hole)
         learner = None
@@ -146,7 +154,13 @@ def assemble(
             events = EventBus()
             events.subscribe(print_event)
             outcome = assemble_on_cell(
-                load_cell_config(config), skill, find_holes, target, events=events, learner=learner
+                load_cell_config(config),
+                skill,
+                find_holes,
+                target,
+                events=events,
+                learner=learner,
+                scene_steps=settings,
             )
             _keep_correction(correction, learner)
             write_run(out, outcome, {"cell": str(config)})
@@ -155,7 +169,9 @@ def assemble(
                 raise typer.Exit(1)
             return
         with console.status("assembling"):
-            run = assemble_in_twin(skill, seed, find_holes, target, learner=learner)
+            run = assemble_in_twin(
+                skill, seed, find_holes, target, learner=learner, scene_steps=settings
+            )
         _keep_correction(correction, learner)
         write_run(out, run.outcome, {"scene_seed": seed})
     console.print(twin_table("Assembly in the twin", [run]))
