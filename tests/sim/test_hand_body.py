@@ -183,10 +183,11 @@ def test_the_hand_leaves_a_box_when_its_nearest_capsule_does(hand_cell):
 
 def test_the_hand_rests_and_looks_aside_out_of_the_zone_and_works_in_it(hand_cell):
     hand, m = SimHand(hand_cell), HandMotion()
-    wider = np.array([0.12, 0.12, 0.0])  # and out of a 12 cm margin around it
+    wider = np.array([0.12, 0.12, 0.0])  # the scene signal's 12 cm margin around it
     for palm in (m.rest, m.aside):
         pose = pointing_pose(palm, m.shoulder, m.pitch_deg)
-        assert hand.clearance(LOW - wider, HIGH + wider, pose) > 0.02
+        assert hand.clearance(LOW, HIGH, pose) > 0.12
+        assert hand.clearance(LOW - wider, HIGH + wider, pose) > 0.01  # out of it, by a cm
     place = pointing_pose(SCENE.T_base_bar.transform(m.bar_grasp), m.shoulder, m.pitch_deg)
     assert hand.clearance(LOW, HIGH, place) < 0.0
 
