@@ -57,6 +57,10 @@ class TrackingSettings:
         How long the bar must have been still before the goal freezes [s].
     settled_distance : float
         How close the goal must be to the hole last seen before it freezes [m].
+    moved_distance : float
+        A frozen goal the hole is seen farther from than this [m] (the bar moved again,
+        later looks keep watching): followed again while the bolt is above the opening; with
+        the bolt in the hole, the approach stops.
     max_hover : float
         Longest wait for a bar that keeps moving [s]; then the approach stops.
     ramp_time : float
@@ -74,6 +78,7 @@ class TrackingSettings:
     still_speed: float = 0.01
     still_time: float = 0.3
     settled_distance: float = 0.0005
+    moved_distance: float = 0.001
     max_hover: float = 10.0
     ramp_time: float = 0.2
 
@@ -116,6 +121,8 @@ class GoalTracker:
         """
         s = self.settings
         if T_base_hole is None or T_base_hole.distance(self._seen)[0] > s.match_distance:
+            if self.frozen:
+                return  # hidden by the tool over it: nothing to learn
             if time - self._seen_time > s.lost_time:
                 raise BarLostError(
                     f"the target hole has not been seen for {time - self._seen_time:.2f} s "
@@ -150,7 +157,15 @@ class GoalTracker:
         """
         s = self.settings
         if self.frozen:
-            return self.goal
+            drift = self.goal.distance(self._seen)[0]
+            if drift <= s.moved_distance:
+                return self.goal
+            if self.goal.inverse().transform(tool.position)[2] <= 0.0:
+                raise BarLostError(
+                    f"the bar moved {1e3 * drift:.1f} mm with the bolt in its hole: holding"
+                )
+            self.frozen = False  # moved again before the bolt reached it: follow and wait
+            self._moved_time = self._seen_time
         self.hovering = tool.distance(self.goal)[0] < s.freeze_distance
         if self.hovering:
             if self.still and self.goal.distance(self._seen)[0] < s.settled_distance:

@@ -444,7 +444,7 @@ class AssemblyTask:
                     pose = plan.pose(int(k))
                 else:
                     now = robot.state().time
-                    if now >= next_look and not tracker.frozen:
+                    if now >= next_look:  # frozen too: the bar may move again
                         next_look = now + s.tracking.interval
                         tracker.see(self._look_again(outcome, tracker.goal), now)
                     T_base_hole = tracker.step(robot.period, robot.state().tool)

@@ -74,6 +74,7 @@ def _trial(skill: Skill, detector: Detector, item: tuple) -> dict[str, Any]:
         "success": run.outcome.success and run.in_true_hole,
         "reported_success": run.outcome.success,
         "message": run.outcome.message,
+        "verified": run.outcome.verified,
         "localization_error_mm": None
         if run.localization_error is None
         else 1e3 * run.localization_error,

@@ -85,6 +85,7 @@ def _trial(skill: Skill, detector: Detector, item: tuple) -> dict[str, Any]:
         "success": run.outcome.success and run.in_true_hole,
         "reported_success": run.outcome.success,
         "message": run.outcome.message,
+        "verified": run.outcome.verified,
         "carried_mm": 1e3 * float(np.linalg.norm(carrier.end.position - carrier.begin.position)),
         "turned_deg": float(np.degrees(carrier.end.distance(carrier.begin)[1])),
         "final_error_mm": None if run.final_error is None else 1e3 * run.final_error,
@@ -194,9 +195,9 @@ def report(results: dict[str, Any]) -> str:
     lines += [
         "",
         "Success: the bolt let go in the true hole (tip ≥ 10 mm below its opening, within 1 mm "
-        "of its axis). Seen once, the task still reports success where it pushed the bolt "
-        "down where the bar no longer is: nothing in its checks tells an empty hole from a "
-        "free one.",
+        "of its axis). Seen once, the bolt goes down where the bar no longer is; the look "
+        "after the insertion catches it where it sees the target hole or two holes of the "
+        "bar; where it sees less (the arm over the bar) the task cannot tell, and says done.",
     ]
     if failures:
         lines += ["", "Failures while following:", ""]
