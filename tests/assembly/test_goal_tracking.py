@@ -33,6 +33,10 @@ def test_the_goal_follows_the_bar_within_its_rate_limits():
     steps = [a.distance(b) for a, b in itertools.pairwise(goals)]
     assert max(d for d, _ in steps) <= SETTINGS.max_goal_speed * dt * (1 + 1e-9)
     assert max(a for _, a in steps) <= SETTINGS.max_goal_turn * dt * (1 + 1e-9)
+    # Its velocity changes smoothly too, every cycle, when a new look comes in.
+    velocities = np.diff([g.position for g in goals], axis=0) / dt
+    changes = np.linalg.norm(np.diff(velocities, axis=0), axis=1)
+    assert changes.max() <= SETTINGS.max_goal_acceleration * dt * (1 + 1e-6)
     assert goals[-1].distance(target)[0] < 1e-6  # arrived (3.5 s later)
     assert goals[-1].distance(target)[1] < 1e-6
 

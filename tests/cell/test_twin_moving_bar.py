@@ -12,6 +12,8 @@ def test_following_the_hole_inserts_into_the_carried_bar(skill):
     assert row["success"], row["message"]
     assert row["final_error_mm"] < 0.5
     assert row["peak_command_speed_mps"] < 0.25  # within the KTC's speed limit
+    assert row["peak_command_acceleration_mps2"] < 2.0  # and its acceleration limit
+    assert row["peak_tool_speed_mps"] < 0.25
     assert 0.0 < row["peak_bar_speed_mps"] < 0.2
 
 

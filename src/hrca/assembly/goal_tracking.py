@@ -39,6 +39,10 @@ class TrackingSettings:
     max_goal_speed, max_goal_turn : float
         Fastest the filtered goal may move [m/s] and turn [rad/s]: added to the skill's own
         speed, the commanded tool stays within the KTC-level limits (0.25 m/s, 1 rad/s).
+    max_goal_acceleration : float
+        Fastest the filtered goal's velocity may change [m/s²]: with the skill's own, the
+        commanded tool's acceleration stays within the KTC's 2 m/s² every cycle, not only on
+        average (a new look would otherwise change the goal's velocity in one cycle).
     max_bar_speed : float
         A hole seen moving faster stops the approach [m/s].
     lost_time : float
@@ -71,6 +75,7 @@ class TrackingSettings:
     time_constant: float = 0.15
     max_goal_speed: float = 0.08
     max_goal_turn: float = 0.5
+    max_goal_acceleration: float = 1.0
     max_bar_speed: float = 0.2
     lost_time: float = 0.6
     freeze_distance: float = 0.03
@@ -108,6 +113,7 @@ class GoalTracker:
         self._seen, self._seen_time = T_base_hole, time
         self._moved_time = time  # the last look that saw the bar move
         self._hovered = 0.0
+        self._velocity = np.zeros(3)  # of the goal's origin [m/s]
         self.peak_bar_speed = 0.0
 
     def see(self, T_base_hole: Pose | None, time: float) -> None:
@@ -165,6 +171,7 @@ class GoalTracker:
                     f"the bar moved {1e3 * drift:.1f} mm with the bolt in its hole: holding"
                 )
             self.frozen = False  # moved again before the bolt reached it: follow and wait
+            self._velocity = np.zeros(3)
             self._moved_time = self._seen_time
         self.hovering = tool.distance(self.goal)[0] < s.freeze_distance
         if self.hovering:
@@ -178,10 +185,11 @@ class GoalTracker:
                     "reaching it: holding"
                 )
         blend = min(1.0, dt / s.time_constant)
-        shift = blend * (self._seen.position - self.goal.position)
-        norm = float(np.linalg.norm(shift))
-        if norm > s.max_goal_speed * dt:
-            shift *= s.max_goal_speed * dt / norm
+        wanted = _clipped(blend * (self._seen.position - self.goal.position) / dt, s.max_goal_speed)
+        self._velocity = self._velocity + _clipped(
+            wanted - self._velocity, s.max_goal_acceleration * dt
+        )
+        shift = self._velocity * dt
         # Half rotation vector (quat_log's convention) from the goal to the hole seen.
         relative = quat_multiply(self._seen.quaternion, self.goal.inverse().quaternion)
         half = blend * quat_log(relative)
@@ -192,3 +200,9 @@ class GoalTracker:
             self.goal.position + shift, quat_multiply(quat_exp(half), self.goal.quaternion)
         )
         return self.goal
+
+
+def _clipped(vector: np.ndarray, limit: float) -> np.ndarray:
+    """`vector` (3,) scaled down to norm `limit` where longer."""
+    norm = float(np.linalg.norm(vector))
+    return vector if norm <= limit else vector * (limit / norm)

@@ -92,6 +92,9 @@ def _trial(skill: Skill, detector: Detector, item: tuple) -> dict[str, Any]:
         "peak_bar_speed_mps": None if tracker is None else tracker.peak_bar_speed,
         "peak_command_speed_mps": _peak_speed(run.outcome.times, run.outcome.commanded),
         "peak_tool_speed_mps": max(speeds) if speeds else None,
+        "peak_command_acceleration_mps2": _peak_acceleration(
+            run.outcome.times, run.outcome.commanded
+        ),
         "searched": run.outcome.search is not None,
     }
 
@@ -102,6 +105,16 @@ def _peak_speed(times: np.ndarray, positions: np.ndarray) -> float | None:
     if len(times) < 2:
         return None
     return float(np.max(np.linalg.norm(np.diff(positions, axis=0), axis=1) / np.diff(times)))
+
+
+def _peak_acceleration(times: np.ndarray, positions: np.ndarray) -> float | None:
+    """The largest change of the commanded tool's velocity from one cycle to the next, per
+    second [m/s²] (positions (N, 3) [m] at times (N,) [s]; None for fewer than three)."""
+    if len(times) < 3:
+        return None
+    velocities = np.diff(positions, axis=0) / np.diff(times)[:, None]
+    changes = np.linalg.norm(np.diff(velocities, axis=0), axis=1)
+    return float(np.max(changes / np.diff(times)[1:]))
 
 
 def moving_bar_experiment(
@@ -169,7 +182,8 @@ def report(results: dict[str, Any]) -> str:
         f"the robot set off; the {results['detector']} detector; the search on.",
         "",
         "| goal | in the true hole | task said done | final error median / max [mm] | "
-        "peak bar speed [m/s] | peak commanded speed, approach [m/s] | peak tool speed [m/s] |",
+        "peak bar speed [m/s] | approach's peak commanded speed [m/s] and acceleration [m/s²] "
+        "| peak tool speed [m/s] |",
         "|---|---:|---:|---:|---:|---:|---:|",
     ]
     for tracking in (True, False):
@@ -181,7 +195,14 @@ def report(results: dict[str, Any]) -> str:
         commands = [r["peak_command_speed_mps"] for r in rows if r["peak_command_speed_mps"]]
         final = f"{np.median(finals):.2f} / {max(finals):.2f}" if finals else "—"
         bar = f"{max(bars):.3f}" if bars else "—"
+        accelerations = [
+            r["peak_command_acceleration_mps2"]
+            for r in rows
+            if r["peak_command_acceleration_mps2"] is not None
+        ]
         command = f"{max(commands):.3f}" if commands else "—"
+        if accelerations:
+            command += f", {max(accelerations):.2f}"
         tools = [r["peak_tool_speed_mps"] for r in rows if r["peak_tool_speed_mps"]]
         tool = f"{max(tools):.3f}" if tools else "—"
         name = "follows the hole" if tracking else "seen once"
