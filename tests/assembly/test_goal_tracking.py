@@ -8,7 +8,7 @@ import pytest
 
 from hrca.assembly.goal_tracking import BarLostError, GoalTracker, TrackingSettings
 from hrca.errors import InvalidInputError
-from hrca.geometry import Pose, quat_exp
+from hrca.geometry import Pose, quat_exp, quat_log, quat_multiply
 
 SETTINGS = TrackingSettings()
 HOLE = Pose([0.5, 0.0, 0.12], [0.0, 1.0, 0.0, 0.0])
@@ -37,6 +37,12 @@ def test_the_goal_follows_the_bar_within_its_rate_limits():
     velocities = np.diff([g.position for g in goals], axis=0) / dt
     changes = np.linalg.norm(np.diff(velocities, axis=0), axis=1)
     assert changes.max() <= SETTINGS.max_goal_acceleration * dt * (1 + 1e-6)
+    turns = [
+        2.0 * quat_log(quat_multiply(b.quaternion, a.inverse().quaternion)) / dt
+        for a, b in itertools.pairwise(goals)
+    ]
+    turn_changes = np.linalg.norm(np.diff(turns, axis=0), axis=1)
+    assert turn_changes.max() <= SETTINGS.max_goal_angular_acceleration * dt * (1 + 1e-6)
     assert goals[-1].distance(target)[0] < 1e-6  # arrived (3.5 s later)
     assert goals[-1].distance(target)[1] < 1e-6
 

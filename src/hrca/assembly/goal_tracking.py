@@ -39,10 +39,11 @@ class TrackingSettings:
     max_goal_speed, max_goal_turn : float
         Fastest the filtered goal may move [m/s] and turn [rad/s]: added to the skill's own
         speed, the commanded tool stays within the KTC-level limits (0.25 m/s, 1 rad/s).
-    max_goal_acceleration : float
-        Fastest the filtered goal's velocity may change [m/s²]: with the skill's own, the
-        commanded tool's acceleration stays within the KTC's 2 m/s² every cycle, not only on
-        average (a new look would otherwise change the goal's velocity in one cycle).
+    max_goal_acceleration, max_goal_angular_acceleration : float
+        Fastest the filtered goal's velocity [m/s²] and turn rate [rad/s²] may change: with
+        the skill's own, the commanded tool's acceleration stays within the KTC's 2 m/s² every
+        cycle, not only on average (a new look would otherwise change them in one cycle; a
+        turn moves the tool, 0.1–0.3 m from the hole, with it).
     max_bar_speed : float
         A hole seen moving faster stops the approach [m/s].
     lost_time : float
@@ -76,6 +77,7 @@ class TrackingSettings:
     max_goal_speed: float = 0.08
     max_goal_turn: float = 0.5
     max_goal_acceleration: float = 1.0
+    max_goal_angular_acceleration: float = 2.0
     max_bar_speed: float = 0.2
     lost_time: float = 0.6
     freeze_distance: float = 0.03
@@ -114,6 +116,7 @@ class GoalTracker:
         self._moved_time = time  # the last look that saw the bar move
         self._hovered = 0.0
         self._velocity = np.zeros(3)  # of the goal's origin [m/s]
+        self._turn = np.zeros(3)  # the goal's rotation vector rate [rad/s]
         self.peak_bar_speed = 0.0
 
     def see(self, T_base_hole: Pose | None, time: float) -> None:
@@ -171,7 +174,7 @@ class GoalTracker:
                     f"the bar moved {1e3 * drift:.1f} mm with the bolt in its hole: holding"
                 )
             self.frozen = False  # moved again before the bolt reached it: follow and wait
-            self._velocity = np.zeros(3)
+            self._velocity, self._turn = np.zeros(3), np.zeros(3)
             self._moved_time = self._seen_time
         self.hovering = tool.distance(self.goal)[0] < s.freeze_distance
         if self.hovering:
@@ -192,10 +195,12 @@ class GoalTracker:
         shift = self._velocity * dt
         # Half rotation vector (quat_log's convention) from the goal to the hole seen.
         relative = quat_multiply(self._seen.quaternion, self.goal.inverse().quaternion)
-        half = blend * quat_log(relative)
-        angle = 2.0 * float(np.linalg.norm(half))
-        if angle > s.max_goal_turn * dt:
-            half *= s.max_goal_turn * dt / angle
+        # Rotation vector rate (quat_log gives half the rotation vector), base frame [rad/s].
+        wanted_turn = _clipped(2.0 * blend * quat_log(relative) / dt, s.max_goal_turn)
+        self._turn = self._turn + _clipped(
+            wanted_turn - self._turn, s.max_goal_angular_acceleration * dt
+        )
+        half = 0.5 * self._turn * dt
         self.goal = Pose(
             self.goal.position + shift, quat_multiply(quat_exp(half), self.goal.quaternion)
         )
