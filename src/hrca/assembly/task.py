@@ -534,10 +534,10 @@ class AssemblyTask:
     ) -> float | None:
         """How far the target hole is, in a new frame, from `aimed` [m] (the frame corrected
         by the learner's `correction` when the bolt set off, as `aimed` was). Where the holes
-        are numbered: the target located as in LOCALIZE (seen, or predicted from the bar while
-        the bolt hides it); where they are not but the bar is fitted: the nearest place along
-        the bar's centre line where a hole of some numbering would be. None where the frame
-        cannot tell."""
+        are numbered, now and when the target was chosen: the target located as in LOCALIZE
+        (seen, or predicted from the bar while the bolt hides it); where they are not but the
+        bar is fitted: the nearest place along the bar's centre line where a hole of some
+        numbering would be. None where the frame cannot tell."""
         frame = self.camera.capture()
         detections = self.detector(frame)
         self.observer.frame(frame, detections, outcome.hole)
@@ -545,7 +545,9 @@ class AssemblyTask:
         def correct(pose: Pose) -> Pose:
             return pose if correction is None else correction @ pose
 
-        if detections.numbered and outcome.hole is not None:
+        first = outcome.detections
+        if detections.numbered and first is not None and first.numbered:
+            assert outcome.hole is not None  # a target numbered when it was chosen
             try:
                 seen = locate_hole(detections, outcome.hole, self.settings.min_confidence)[0]
             except UntrustedHoleError:
