@@ -529,6 +529,13 @@ class AssemblyTask:
             f"inserted {1e3 * depth:.1f} mm, {1e3 * lateral:.2f} mm off axis{searched}{checked}",
         )
 
+    def _look(self, outcome: TaskOutcome) -> HoleDetections:
+        """One more frame during the run, its holes, reported with the target."""
+        frame = self.camera.capture()
+        detections = self.detector(frame)
+        self.observer.frame(frame, detections, outcome.hole)
+        return detections
+
     def _moved_since(
         self, outcome: TaskOutcome, aimed: Pose, correction: Pose | None
     ) -> float | None:
@@ -538,9 +545,7 @@ class AssemblyTask:
         (seen, or predicted from the bar while the bolt hides it); where they are not but the
         bar is fitted: the nearest place along the bar's centre line where a hole of some
         numbering would be. None where the frame cannot tell."""
-        frame = self.camera.capture()
-        detections = self.detector(frame)
-        self.observer.frame(frame, detections, outcome.hole)
+        detections = self._look(outcome)
 
         def correct(pose: Pose) -> Pose:
             return pose if correction is None else correction @ pose
@@ -566,14 +571,12 @@ class AssemblyTask:
         holes are numbered, the one of its index as `locate_hole` trusts it (seen, or predicted
         from the bar), else the one nearest `near`; None if the camera finds none or the
         target cannot be trusted in this frame."""
-        frame = self.camera.capture()
-        detections = self.detector(frame)
+        detections = self._look(outcome)
         holes = [
             h
             for h in detections.holes
             if h.confidence >= self.settings.min_confidence and h.T_base_hole is not None
         ]
-        self.observer.frame(frame, detections, outcome.hole)
         if not holes:
             return None
         if detections.numbered:

@@ -175,11 +175,7 @@ def miscalibration_experiment(
         for treatment in treatments
         for seed in range(FIRST_SEED, FIRST_SEED + trials)
     ]
-    rows = []
-    for i, row in enumerate(run_trials(_trial, items, skill, detector, workers)):
-        rows.append(row)
-        if progress is not None:
-            progress(i + 1, len(items))
+    rows = list(run_trials(_trial, items, skill, detector, workers, progress=progress))
     sequences = [
         (error, learning_runs, learn)
         for error in errors

@@ -153,11 +153,7 @@ def moving_bar_experiment(
         for tracking in (True, False)
         for seed in range(FIRST_SEED, FIRST_SEED + trials)
     ]
-    rows = []
-    for i, row in enumerate(run_trials(_trial, items, skill, detector, workers)):
-        rows.append(row)
-        if progress is not None:
-            progress(i + 1, len(items))
+    rows = list(run_trials(_trial, items, skill, detector, workers, progress=progress))
     results = {
         "format": "hrca.experiment.moving_bar",
         "version": 1,

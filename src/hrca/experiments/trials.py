@@ -36,6 +36,7 @@ def run_trials(
     detector: str,
     workers: int = 1,
     joint_fit: bool = True,
+    progress: Callable[[int, int], None] | None = None,
 ) -> Iterator[dict[str, Any]]:
     """The rows of `trial` for each of `items`, in their order.
 
@@ -54,12 +55,24 @@ def run_trials(
     joint_fit : bool
         Whether the detector fits the holes jointly to the cell's bar (see
         `hrca.vision.pipeline.make_detector`).
+    progress : callable, optional
+        Called with (trials done, trials in all) after each.
 
     Yields
     ------
     dict
         Each trial's row, as it comes.
     """
+    items = list(items)
+    for done, row in enumerate(_rows(trial, items, skill, detector, workers, joint_fit), 1):
+        if progress is not None:
+            progress(done, len(items))
+        yield row
+
+
+def _rows(
+    trial: Trial, items: list[Any], skill: Skill, detector: str, workers: int, joint_fit: bool
+) -> Iterator[dict[str, Any]]:
     if workers <= 1:
         find_holes = make_detector(detector, joint_fit)
         for item in items:
