@@ -26,7 +26,7 @@ $(STAMP): pyproject.toml
 		{ echo "hrca needs Python >= 3.11; set PYTHON=python3.11"; exit 1; }
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[test,lasa]'
+	$(BIN)/python -m pip install --quiet -e '.[test,lasa,panel,rerun]'
 	touch $@
 
 demo: setup

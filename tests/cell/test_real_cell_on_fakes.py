@@ -14,6 +14,7 @@ from hrca.cell.events import (
     CycleSample,
     EventBus,
     FrameCaptured,
+    PathPlanned,
     Message,
     SessionEnded,
     StepChanged,
@@ -144,6 +145,9 @@ def test_a_whole_assembly_session_runs_on_the_fakes(
     assert pedal.presses == 2
     frames = [e for e in seen if isinstance(e, FrameCaptured)]
     assert [f.target for f in frames] == [1, 1]  # localised, then checked after the insertion
+    (plan,) = [e for e in seen if isinstance(e, PathPlanned)]  # announced before it moves
+    assert plan.T_base_hole.distance(outcome.T_base_hole)[0] < 1e-9
+    assert np.linalg.norm(plan.positions[-1] - skill.goal(plan.T_base_hole).position) < 1e-3
     assert outcome.verified
     # The hole was found from the played-back frame, in the base frame, where the twin has it.
     assert outcome.T_base_hole.distance(holes[1])[0] < 1e-3

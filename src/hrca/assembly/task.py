@@ -40,7 +40,7 @@ from numpy.typing import NDArray
 from hrca.assembly.correction import CalibrationLearner
 from hrca.assembly.goal_tracking import BarLostError, GoalTracker, TrackingSettings
 from hrca.assembly.search import BROKEN, HoleSearch, SearchResult, SearchSettings
-from hrca.assembly.skill import Skill
+from hrca.assembly.skill import Skill, SkillPlan
 from hrca.assembly.zone_guard import ZoneGuard
 from hrca.control.admittance import SafetyLimits
 from hrca.control.motion import straight_line
@@ -115,6 +115,10 @@ class TaskObserver:
 
     def frame(self, frame: RGBDFrame, detections: HoleDetections, target: int | None) -> None:
         """The camera's frame, the holes found in it and the target chosen (None: none)."""
+
+    def planned(self, plan: SkillPlan, T_base_hole: Pose) -> None:
+        """The movement of the insertion, planned from the skill to the hole at `T_base_hole`
+        (where it was seen, corrected), before it starts."""
 
     def stopped(self, reason: str) -> None:
         """A safety stop: the robot backs off or holds because of `reason`."""
@@ -426,6 +430,7 @@ class AssemblyTask:
                 f"{np.round(1000 * low).tolist()}–{np.round(1000 * high).tolist()} mm at "
                 f"{np.round(where).tolist()} mm"
             )
+        self.observer.planned(plan, T_base_hole)
         self._clear_to_move()
         robot.set_mode(RobotMode.STIFFNESS, np.asarray(s.stiffness))
         self.sensor.tare(20)  # forces below are contact forces (the tool's weight tared)

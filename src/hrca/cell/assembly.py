@@ -7,13 +7,14 @@ from __future__ import annotations
 import numpy as np
 
 from hrca.assembly.correction import CalibrationLearner
-from hrca.assembly.skill import Skill
+from hrca.assembly.skill import Skill, SkillPlan
 from hrca.assembly.task import AssemblyTask, Step, TaskObserver, TaskOutcome, TaskSettings
 from hrca.cell.devices import CellDevices
 from hrca.cell.events import (
     CycleSample,
     EventBus,
     FrameCaptured,
+    PathPlanned,
     SafetyStop,
     SessionEnded,
     StepChanged,
@@ -42,6 +43,9 @@ class _Publisher(TaskObserver):
 
     def frame(self, frame: RGBDFrame, detections: HoleDetections, target: int | None) -> None:
         self.bus.publish(FrameCaptured(self.clock.now(), frame, detections, target))
+
+    def planned(self, plan: SkillPlan, T_base_hole: Pose) -> None:
+        self.bus.publish(PathPlanned(self.clock.now(), plan.positions, T_base_hole))
 
     def stopped(self, reason: str) -> None:
         self.bus.publish(SafetyStop(self.clock.now(), reason))

@@ -13,6 +13,8 @@ import logging
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from numpy.typing import NDArray
+
 from hrca.devices import RGBDFrame, RobotState, Wrench
 from hrca.geometry import Pose
 from hrca.vision.detections import HoleDetections
@@ -87,6 +89,23 @@ class FrameCaptured(Event):
     frame: RGBDFrame
     detections: HoleDetections
     target: int | None = None
+
+
+@dataclass(frozen=True)
+class PathPlanned(Event):
+    """The insertion's movement, planned from the skill before it starts.
+
+    Parameters
+    ----------
+    positions : ndarray, shape (N, 3)
+        The planned tool positions, T_base_tool [m], one per control cycle (for a bar that
+        is followed: as planned to where the hole was seen).
+    T_base_hole : Pose
+        The hole it was planned to.
+    """
+
+    positions: NDArray
+    T_base_hole: Pose
 
 
 @dataclass(frozen=True)
