@@ -24,7 +24,7 @@ from hrca.geometry import Pose
 from hrca.vision.pipeline import Detector
 
 
-def _robot_name(config: CellConfig) -> str:
+def robot_name(config: CellConfig) -> str:
     robot = config.device("robot")
     return robot.describe() if robot is not None else "robot"
 
@@ -65,7 +65,7 @@ def teach_on_cell(
     if devices.pedal is None:
         raise HrcaError(f"{config.path}: teaching on the cell needs a [pedal]")
     controller = build_controller(devices, config.ktc, config.safety, config.tool)
-    session = TeachingSession(devices, controller, out, _robot_name(config), events)
+    session = TeachingSession(devices, controller, out, robot_name(config), events)
     holes = [] if detector is None else holes_before_teaching(devices, detector, session.events)
     with replace(devices, camera=None):  # done with the camera: not connected again
         return session.run(holes)

@@ -58,9 +58,14 @@ class BarCarrier:
         self._done = now >= self.start + self.duration
 
 
-def hole_poses_now(cell: SimCell) -> list[Pose]:
-    """Ground truth T_base_hole of every hole where the bar is now."""
+def bar_pose_now(cell: SimCell) -> Pose:
+    """Ground truth T_base_bar where the bar is now."""
     bar = cell.model.body("bar").id
     quaternion = np.empty(4)
     mujoco.mju_mat2Quat(quaternion, cell.data.xmat[bar])
-    return replace(cell.scene, T_base_bar=Pose(cell.data.xpos[bar].copy(), quaternion)).hole_poses()
+    return Pose(cell.data.xpos[bar].copy(), quaternion)
+
+
+def hole_poses_now(cell: SimCell) -> list[Pose]:
+    """Ground truth T_base_hole of every hole where the bar is now."""
+    return replace(cell.scene, T_base_bar=bar_pose_now(cell)).hole_poses()

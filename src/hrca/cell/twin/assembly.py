@@ -102,8 +102,15 @@ def assemble_in_twin(
         if scenario is not None:
             scenario(cell, session.events)
         outcome = session.run(hole, stream(seed, Stream.HOLE_CHOICE))
-        bolt_tip, released = cell.bolt_pose().position, not cell.bolt_held
-        holes = hole_poses_now(cell)
+        return score_twin_run(cell, skill, outcome, seed)
+
+
+def score_twin_run(cell: SimCell, skill: Skill, outcome: TaskOutcome, seed: int) -> TwinRun:
+    """Score `outcome`, an assembly with `skill` in `cell` (of scene `seed`), against the
+    ground truth where the bar is now (`TwinRun`)."""
+    bolt_tip, released = cell.bolt_pose().position, not cell.bolt_held
+    holes = hole_poses_now(cell)
+    scene = cell.scene
     yaw = float(
         np.degrees(2.0 * np.arctan2(scene.T_base_bar.quaternion[3], scene.T_base_bar.quaternion[0]))
     )
