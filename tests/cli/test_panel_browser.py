@@ -1,0 +1,138 @@
+"""The operator panel end to end in headless Chromium (Debian's, driven by Playwright) on the
+twin: teach once, learn, choose a hole by clicking it, assemble by pressing the virtual pedal
+through every step, then STOP mid-insertion. Screenshots of each step go to
+$HRCA_PANEL_SCREENSHOTS (docs/panel/ holds the ones docs/panel.md shows) or the test's
+folder."""
+
+import os
+import socket
+import subprocess
+import sys
+import time
+import urllib.request
+from pathlib import Path
+
+import pytest
+from playwright.sync_api import expect, sync_playwright
+
+CHROMIUM = "/usr/bin/chromium"
+ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--no-first-run",
+]
+#: Records every step the page shows, in order.
+WATCH_STEPS = """() => {
+  window.hrcaSteps = [];
+  const step = document.querySelector('[data-testid="step"]');
+  const note = () => {
+    const s = step.getAttribute('data-step');
+    if (s && window.hrcaSteps[window.hrcaSteps.length - 1] !== s) window.hrcaSteps.push(s);
+  };
+  new MutationObserver(note).observe(step, {attributes: true});
+  note();
+}"""
+
+
+def free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture
+def panel_url(tmp_path):
+    port = free_port()
+    command = [sys.executable, "-m", "hrca.cli", "panel", "--detector", "classical"]
+    command += ["--folder", str(tmp_path / "cell"), "--port", str(port), "--rate", "2"]
+    log = (tmp_path / "panel.log").open("w")
+    env = {k: v for k, v in os.environ.items() if not k.startswith("PYTEST")}  # NiceGUI reads it
+    server = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT, env=env)
+    url = f"http://127.0.0.1:{port}/"
+    try:
+        end = time.monotonic() + 120
+        while True:
+            try:
+                urllib.request.urlopen(url, timeout=2)
+                break
+            except OSError:
+                if server.poll() is not None or time.monotonic() > end:
+                    pytest.fail((tmp_path / "panel.log").read_text())
+                time.sleep(0.3)
+        yield url
+    finally:
+        server.terminate()
+        server.wait(30)
+
+
+def test_teach_learn_assemble_and_stop_in_the_browser(panel_url, tmp_path):
+    shots = Path(os.environ.get("HRCA_PANEL_SCREENSHOTS", tmp_path / "shots"))
+    shots.mkdir(parents=True, exist_ok=True)
+    with sync_playwright() as playwright:
+        browser = playwright.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        page = browser.new_page(viewport={"width": 1400, "height": 1600})
+        page.goto(panel_url)
+        step = page.get_by_test_id("step")
+        pedal = page.get_by_test_id("pedal")
+
+        def at(name, timeout=120_000):
+            expect(step).to_have_attribute("data-step", name, timeout=timeout)
+
+        def shot(name):
+            page.screenshot(path=shots / f"{name}.jpg", full_page=True, type="jpeg", quality=70)
+
+        expect(step).to_have_text("Ready", timeout=120_000)
+        shot("1-ready")
+
+        page.get_by_test_id("teach").click()
+        at("wait_for_start")
+        shot("2-teaching-wait-for-start")
+        pedal.click()
+        at("teaching")
+        shot("3-teaching")
+        at("done")
+        page.get_by_test_id("learn").click()
+        expect(page.get_by_test_id("skill")).to_contain_text("take_001.json", timeout=60_000)
+
+        page.get_by_role("button", name="Look").click()
+        expect(page.locator("[data-hole]")).to_have_count(3, timeout=60_000)
+        box = page.locator('circle[data-hole="2"]').bounding_box()
+        page.mouse.click(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
+        expect(page.locator("text=2 ◎")).to_be_visible(timeout=10_000)
+        shot("4-holes-found-target-chosen")
+
+        page.evaluate(WATCH_STEPS)
+        page.get_by_test_id("assemble").click()
+        at("wait_for_bar")
+        shot("5-wait-for-bar")
+        pedal.click()
+        at("insert")
+        shot("6-insert")
+        at("hold")
+        shot("7-hold")
+        pedal.click()
+        at("done")
+        shot("8-done")
+        steps = page.evaluate("window.hrcaSteps")
+        assert steps[-6:] == ["wait_for_bar", "localize", "insert", "hold", "release", "done"]
+        results = page.get_by_test_id("results")
+        expect(results).to_contain_text("inserted", timeout=30_000)
+        expect(results).to_contain_text("runs/run_001")
+
+        page.get_by_test_id("assemble").click()
+        at("wait_for_bar")
+        pedal.click()
+        at("insert")
+        page.get_by_test_id("stop").click()
+        banner = page.get_by_test_id("banner")
+        expect(banner).to_contain_text("STOP latched: the operator pressed STOP")
+        at("failed")
+        expect(results).to_contain_text("failed: insert: STOP", timeout=30_000)
+        shot("9-stopped-mid-insertion")
+        expect(pedal).to_be_disabled()
+        page.get_by_test_id("reset-stop").click()
+        expect(banner).not_to_contain_text("STOP latched", timeout=10_000)
+        browser.close()
