@@ -6,7 +6,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup system demo test lint bench lasa clean
+.PHONY: setup system browser demo test lint bench lasa clean
 
 setup: system $(STAMP)
 
@@ -21,6 +21,17 @@ system:
 		fi; \
 	fi
 
+# The panel's browser test drives Debian's Chromium through Playwright (never a downloaded
+# browser).
+browser:
+	@if [ ! -x /usr/bin/chromium ]; then \
+		if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+			apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null; \
+		else \
+			echo "warning: no /usr/bin/chromium; install Debian's chromium for the panel's browser test"; \
+		fi; \
+	fi
+
 $(STAMP): pyproject.toml
 	@$(PYTHON) -c 'import sys; sys.exit(sys.version_info < (3, 11))' || \
 		{ echo "hrca needs Python >= 3.11; set PYTHON=python3.11"; exit 1; }
@@ -32,7 +43,7 @@ $(STAMP): pyproject.toml
 demo: setup
 	$(BIN)/hrca demo --out out
 
-test: setup
+test: setup browser
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 	$(BIN)/lint-imports

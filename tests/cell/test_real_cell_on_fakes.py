@@ -14,8 +14,8 @@ from hrca.cell.events import (
     CycleSample,
     EventBus,
     FrameCaptured,
-    PathPlanned,
     Message,
+    PathPlanned,
     SessionEnded,
     StepChanged,
 )
@@ -202,3 +202,67 @@ def test_a_teaching_session_records_a_push_on_the_fakes(tmp_path, fake_melfa, fa
     warnings = [e.text for e in seen if isinstance(e, Message) and e.level == "warning"]
     assert any("no new robot state" in text for text in warnings)
     assert len(demo) < sum(isinstance(e, CycleSample) for e in seen)
+
+
+def test_the_operator_station_drives_the_real_cell_and_its_stop_holds_the_driver(
+    skill, tmp_path, fake_melfa, fake_netft, pedal, twin_frame
+):
+    """The panel's station on `--backend melfa`: the virtual pedal and the real one both
+    step the task; STOP mid-insertion holds the robot through the driver."""
+    import time
+
+    from hrca.cell.real_station import RealStationCell
+    from hrca.cell.station import Station
+
+    frame, _ = twin_frame
+    k = frame.intrinsics
+    depth = np.rint(frame.depth / 0.001).astype(np.uint16)
+    stamps = [1000.0 + i * 1000.0 / 30.0 for i in range(8)]
+    record(
+        tmp_path / "twin.db3", [(frame.color, depth, t) for t in stamps], (k.fx, k.fy, k.cx, k.cy)
+    )
+    path = cell_file(tmp_path, fake_melfa, fake_netft, "twin.db3", frame.T_base_camera)
+    fake_melfa.io_delay = 0.05
+    folder = tmp_path / "station"
+    station = Station(
+        lambda: RealStationCell(load_cell_config(path)), folder, make_detector("classical")
+    )
+
+    def wait_for(predicate, what, timeout=120.0):
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            view = station.view()
+            if predicate(view):
+                return view
+            time.sleep(0.01)
+        pytest.fail(f"timed out waiting for {what}: {station.view().messages[-3:]}")
+
+    try:
+        wait_for(lambda v: v.job is None, "the station")
+        skill.save(folder / "skills" / "learned.json")
+        assert station.select_skill("learned.json") is None
+        station.choose_target(1)
+        assert station.assemble() is None
+        view = wait_for(lambda v: v.step == "wait_for_bar", "the bar")
+        assert station.press_pedal(view.step_number) is None  # the panel's pedal
+        wait_for(lambda v: v.step == "hold", "the hold")
+        pedal.press()  # the cell's own pedal
+        view = wait_for(lambda v: v.job is None, "the end")
+        assert view.results[-1].success, view.results[-1].message
+        assert {source for _, source in view.pedal_presses} == {"panel", "pedal"}
+
+        assert station.assemble() is None
+        view = wait_for(lambda v: v.step == "wait_for_bar", "the bar")
+        station.press_pedal(view.step_number)
+        wait_for(lambda v: v.step == "insert", "the insertion")
+        time.sleep(0.3)
+        station.stop()
+        sent = len(fake_melfa.received)
+        view = wait_for(lambda v: v.job is None, "the end")
+        assert "STOP" in view.results[-1].message
+        moves = [r["pose"][:3] for r in fake_melfa.received[sent:] if r["command"] == 1]
+        assert moves  # the driver's hold: the pose it stands at, commanded
+        spread = np.ptp(np.array(moves), axis=0)
+        assert np.all(spread < 1.0), spread  # [mm]: it held, nothing moved on
+    finally:
+        station.close()

@@ -116,8 +116,13 @@ def test_teach_learn_assemble_and_stop_in_the_browser(panel_url, tmp_path):
         pedal.click()
         at("done")
         shot("8-done")
-        steps = page.evaluate("window.hrcaSteps")
-        assert steps[-6:] == ["wait_for_bar", "localize", "insert", "hold", "release", "done"]
+        for name in ("wait_for_bar", "localize", "insert", "hold", "release", "done"):
+            expect(page.locator(f'[data-name="{name}"]')).to_have_attribute("data-state", "done")
+        # The big label showed the steps in order (one shorter than a refresh may be skipped).
+        order = ["wait_for_bar", "localize", "insert", "hold", "release", "done"]
+        shown = page.evaluate("window.hrcaSteps")[1:]
+        assert shown == [name for name in order if name in shown]
+        assert {"wait_for_bar", "insert", "hold", "done"} <= set(shown)
         results = page.get_by_test_id("results")
         expect(results).to_contain_text("inserted", timeout=30_000)
         expect(results).to_contain_text("runs/run_001")

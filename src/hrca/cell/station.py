@@ -93,7 +93,8 @@ class RunRow:
 
 @dataclass(frozen=True)
 class StationView:
-    """The station's state at one moment, for a front end to draw. Times are station times
+    """The station's state at one moment, for a front end to draw (`entered`: the steps the
+    last session went through, in order, however briefly). Times are station times
     [s] (wall seconds since the station started); paths and poses base frame [m]; messages
     numbered in the order they were said (the last 50)."""
 
@@ -101,6 +102,7 @@ class StationView:
     job: str | None
     session: str | None
     step: str
+    entered: tuple[str, ...]
     step_number: int
     prompt: str
     failure: str | None
@@ -139,6 +141,7 @@ class _State:
     job: str | None = None
     session: str | None = None
     step: str = "idle"
+    entered: list[str] = field(default_factory=list)
     prompt: str = "Start a demonstration, or choose a skill and assemble."
     failure: str | None = None
     safety_stops: list[tuple[float, str]] = field(default_factory=list)
@@ -234,6 +237,7 @@ class Station:
                 job=s.job,
                 session=s.session,
                 step=s.step,
+                entered=tuple(s.entered),
                 step_number=self.pedal.step,
                 prompt=s.prompt,
                 failure=s.failure,
@@ -450,7 +454,7 @@ class Station:
     def _begin(self) -> None:
         with self._lock:
             s = self._state
-            s.failure, s.plan, s.path = None, None, []
+            s.failure, s.plan, s.path, s.entered = None, None, [], []
         self._last_position = None
 
     def _teach(self, out: Path) -> None:
@@ -516,6 +520,7 @@ class Station:
             with self._lock:
                 s = self._state
                 s.session, s.step, s.prompt = event.session, event.step, event.prompt
+                s.entered.append(event.step)
                 if event.step == "failed":
                     s.failure = event.prompt
         elif isinstance(event, FrameCaptured):

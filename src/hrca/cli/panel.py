@@ -35,7 +35,35 @@ STEP_LABELS = {
     "done": "Done",
     "failed": "Failed",
 }
+#: The steps of each session, in order, as the panel's state machine shows them.
+SESSION_STEPS = {
+    "teaching": ("wait_for_start", "teaching", "done"),
+    "assembly": ("wait_for_bar", "localize", "insert", "hold", "release", "done"),
+}
 _HOLE_COLOURS = ("#ff5028", "#28c83c", "#3c78ff", "#e6c828")
+
+
+_STATE_STYLE = {
+    "done": "text-green-700",
+    "current": "font-bold bg-yellow-200 px-2",
+    "failed": "font-bold bg-red-200 px-2",
+    "todo": "text-gray-400",
+}
+
+
+def step_state(name: str, view: StationView) -> str:
+    """How the state machine shows step `name` of the last session: ``done`` (gone through),
+    ``current``, ``failed`` (the step the session failed in) or ``todo``."""
+    entered = view.entered
+    if name not in entered:
+        return "todo"
+    failed = entered[-1] == "failed"
+    last = entered[-2] if failed and len(entered) > 1 else entered[-1]
+    if name == last:
+        if failed:
+            return "failed"
+        return "done" if name == "done" or view.job is None else "current"
+    return "done"
 
 
 def _tag(element, name: str):
@@ -94,7 +122,7 @@ def _chart(
         "symbol": "none",
         "data": lines,
         "lineStyle": {"color": "#d00", "type": "dashed"},
-        "label": {"formatter": "{b} {c}"},
+        "label": {"formatter": "{b} {c}", "position": "insideEndTop"},
     }
     return {
         "title": {"text": title, "textStyle": {"fontSize": 13}},
@@ -117,6 +145,7 @@ def build_panel(station: Station) -> Callable[[], None]:
     def page() -> None:
         ui.page_title("hrca operator panel")
         shown = {"frame": -1}
+        last = {"session": ""}
         seen = {"message": 0}
 
         def act(result: str | None) -> None:
@@ -134,6 +163,8 @@ def build_panel(station: Station) -> Callable[[], None]:
                 ui.button("Reset STOP", on_click=lambda: act(station.reset_stop())),
                 "reset-stop",
             )
+        with _tag(ui.row(), "steps").classes("items-center text-xl"):
+            stepper = [ui.label("") for _ in range(6)]
         prompt = _tag(ui.label(""), "prompt").classes("text-2xl")
         banner = _tag(ui.label(""), "banner").classes("text-2xl text-white bg-red-700 p-2")
         with ui.row().classes("w-full items-center"):
@@ -160,7 +191,7 @@ def build_panel(station: Station) -> Callable[[], None]:
                 ).classes("w-full")
                 with ui.row().classes("items-center"):
                     ui.button("Look", on_click=lambda: act(station.look()))
-                    _tag(
+                    target = _tag(
                         ui.select(
                             {"random": "random", 0: "hole 0", 1: "hole 1", 2: "hole 2"},
                             value="random",
@@ -264,6 +295,8 @@ def build_panel(station: Station) -> Callable[[], None]:
             v = station.view()
             step.text = STEP_LABELS.get(v.step, v.step)
             step.props(f'data-step="{v.step}"')
+            _stepper(v)
+            target.value = "random" if v.target is None else v.target
             prompt.text = v.prompt
             danger = v.stop or v.failure
             banner.text = (
@@ -300,6 +333,20 @@ def build_panel(station: Station) -> Callable[[], None]:
                 if number > seen["message"]:
                     log.push(line)
             seen["message"] = max([seen["message"], *(n for n, _ in v.messages)])
+
+        def _stepper(v: StationView) -> None:
+            names = SESSION_STEPS.get(v.session or last["session"], ())
+            if v.session:
+                last["session"] = v.session
+            for k, label in enumerate(stepper):
+                name = names[k] if k < len(names) else None
+                label.set_visibility(name is not None)
+                if name is None:
+                    continue
+                state = step_state(name, v)
+                label.text = ("✓ " if state == "done" else "") + STEP_LABELS[name]
+                label.props(f'data-state="{state}" data-name="{name}"')
+                label.classes(replace=_STATE_STYLE[state])
 
         def _scene(v: StationView) -> None:
             if v.links is not None:
