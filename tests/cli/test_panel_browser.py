@@ -5,6 +5,7 @@ $HRCA_PANEL_SCREENSHOTS (docs/panel/ holds the ones docs/panel.md shows) or the 
 folder."""
 
 import os
+import re
 import socket
 import subprocess
 import sys
@@ -113,7 +114,28 @@ def test_teach_learn_assemble_and_stop_in_the_browser(panel_url, tmp_path):
         shot("6-insert")
         at("hold")
         shot("7-hold")
-        pedal.click()
+        # Two browsers press the pedal for the same step: one press counts, the other is told.
+        other = browser.new_page()
+        other.goto(panel_url)
+        expect(other.get_by_test_id("pedal")).to_be_enabled(timeout=30_000)
+        # (a click on a button the page has already disabled presses nothing, and is fine)
+        press = """() => {
+          const button = document.querySelector('[data-testid=pedal]');
+          const disabled = button.disabled;
+          button.click();
+          return disabled;
+        }"""
+        assert not other.evaluate(press)
+        disabled = page.evaluate(press)  # at once, before the page has seen the step change
+        refusal = re.compile(
+            "the pedal was pressed already for this step|the step has changed"
+            "|no step waits for the pedal now"
+        )
+        end = time.monotonic() + 10
+        while not disabled and not any(p.get_by_text(refusal).count() for p in (page, other)):
+            assert time.monotonic() < end, "neither page was told its press did not count"
+            time.sleep(0.05)
+        other.close()
         at("done")
         shot("8-done")
         for name in ("wait_for_bar", "localize", "insert", "hold", "release", "done"):
@@ -140,4 +162,16 @@ def test_teach_learn_assemble_and_stop_in_the_browser(panel_url, tmp_path):
         expect(pedal).to_be_disabled()
         page.get_by_test_id("reset-stop").click()
         expect(banner).not_to_contain_text("STOP latched", timeout=10_000)
+
+        # A reload mid-insertion (the last page gone) leaves the robot holding, and the page
+        # that comes back says so.
+        page.get_by_test_id("assemble").click()
+        at("wait_for_bar")
+        pedal.click()
+        at("insert")
+        page.reload()
+        expect(banner).to_contain_text("lost its last browser", timeout=30_000)
+        at("failed")
+        expect(results).to_contain_text("failed: insert: STOP", timeout=30_000)
+        expect(page.get_by_test_id("results").locator("tbody tr")).to_have_count(3)
         browser.close()
