@@ -81,8 +81,9 @@ def xyzw(quaternion: ArrayLike) -> NDArray:
 
 
 def blueprint(rerun: ModuleType) -> Any:
-    """The default blueprint: the cell in 3-D with the log under it on the left; on the
-    right the camera (colour and depth tabs) over the force, torque and speed plots."""
+    """The default blueprint: the cell in 3-D (all but the depth image) with the log under it
+    on the left; on the right the camera (colour and depth tabs) over the force, torque and
+    speed plots."""
     rrb = rerun.blueprint
     camera = rrb.Tabs(
         rrb.Spatial2DView(origin=IMAGE, contents=["$origin/**", f"- {DEPTH}"], name="colour"),
@@ -96,7 +97,8 @@ def blueprint(rerun: ModuleType) -> Any:
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(
-                rrb.Spatial3DView(origin=WORLD, name="cell"),
+                # The depth image would also be drawn as points in 3-D: the cloud is there.
+                rrb.Spatial3DView(origin=WORLD, contents=["$origin/**", f"- {DEPTH}"], name="cell"),
                 rrb.TextLogView(origin=LOG, name="steps"),
                 row_shares=[4, 1],
             ),

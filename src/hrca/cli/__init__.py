@@ -1,7 +1,7 @@
 """The `hrca` command line: the only place that prints, prompts or parses arguments. `app` is
 the entry point; each module adds its commands to it."""
 
-from hrca.cli import cell, experiments, tools, vision  # noqa: F401  (register the commands)
+from hrca.cli import cell, experiments, tools, view, vision  # noqa: F401  (register the commands)
 from hrca.cli.app import app
 
 __all__ = ["app"]

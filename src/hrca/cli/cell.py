@@ -3,9 +3,10 @@ teach, learn, assemble, correction, check, detect."""
 
 from __future__ import annotations
 
+import contextlib
 import math
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 from rich.table import Table
@@ -26,6 +27,30 @@ from hrca.cli.app import (
 from hrca.cli.tables import twin_table
 from hrca.errors import HrcaError
 
+if TYPE_CHECKING:
+    from hrca.cell.config import CellConfig
+
+#: The option that writes a rerun record of a session.
+RerunFile = Annotated[
+    Path | None,
+    typer.Option(
+        "--rerun",
+        metavar="FILE.rrd",
+        help="Write a rerun record of the session to FILE.rrd (`hrca view FILE.rrd` opens it).",
+    ),
+]
+
+
+def _rerun_record(path: Path | None, name: str, config: CellConfig | None = None) -> Any:
+    """A `RerunRecorder` writing `path` as a context manager (None: a no-op one giving None);
+    on a real cell with `config`'s F/T sensor frame."""
+    if path is None:
+        return contextlib.nullcontext()
+    from hrca.cell.rerun_record import RerunRecorder
+
+    sensor = None if config is None else config.device("force_torque")
+    return RerunRecorder(path, name, T_tool_sensor=getattr(sensor, "T_tool_sensor", None))
+
 
 @app.command()
 def demo(
@@ -38,6 +63,13 @@ def demo(
     ] = "learned",
     seed: Annotated[int, typer.Option(min=0, help="First scene seed of the runs.")] = 1,
     steps: Steps = "pedal",
+    rerun: Annotated[
+        bool,
+        typer.Option(
+            help="Write a rerun record of each session: OUT/teaching.rrd, OUT/run_N/run.rrd "
+            "(`hrca view OUT` opens them all)."
+        ),
+    ] = False,
 ) -> None:
     """The whole story in the twin: teach once with the KTC, learn the skill, then assemble
     with the bar placed at random and a random hole, the camera and the pedal in the loop
@@ -49,8 +81,12 @@ def demo(
 
     with clean_errors():
         settings = scene_steps(steps)
-        with console.status("1/3 teaching: the simulated worker guides the robot (KTC)"):
-            skill = demonstrate_and_learn(out)
+        teaching = out / "teaching.rrd" if rerun else None
+        with (
+            _rerun_record(teaching, "teaching") as recorder,
+            console.status("1/3 teaching: the simulated worker guides the robot (KTC)"),
+        ):
+            skill = demonstrate_and_learn(out, scenario=_scenario(recorder))
         console.print(
             f"Taught and learned: {skill.source['duration_s']:.1f} s demonstration → "
             f"{out / 'skill.json'}"
@@ -61,12 +97,27 @@ def demo(
         with console.status("3/3 assembling") as status:
             for i in range(runs):
                 status.update(f"3/3 assembling: run {i + 1} of {runs}")
-                run = assemble_in_twin(skill, seed + i, find_holes, scene_steps=settings)
+                record = out / f"run_{i}" / "run.rrd" if rerun else None
+                with _rerun_record(record, f"run {i}, seed {seed + i}") as recorder:
+                    run = assemble_in_twin(
+                        skill,
+                        seed + i,
+                        find_holes,
+                        scene_steps=settings,
+                        scenario=_scenario(recorder),
+                    )
                 write_run(out / f"run_{i}", run.outcome, {"scene_seed": run.seed})
                 done.append(run)
     console.print(twin_table(f"{runs} assemblies in the twin ({detector} detector)", done))
     ok = sum(run.outcome.success for run in done)
     console.print(f"{ok}/{runs} assembled. Run folders: {out}/run_*/ (run.json, insertion.png)")
+    if rerun:
+        console.print(f"Rerun records: {out}/teaching.rrd, {out}/run_*/run.rrd (hrca view {out})")
+
+
+def _scenario(recorder: Any) -> Any:
+    """The twin's `scenario` hook that records the run (None without a recorder)."""
+    return None if recorder is None else recorder.attach_twin
 
 
 @app.command()
@@ -119,6 +170,7 @@ def assemble(
         bool, typer.Option(help="Fit the holes jointly to the cell's bar (else each alone).")
     ] = True,
     steps: Steps = "pedal",
+    rerun: RerunFile = None,
 ) -> None:
     """One assembly: pedal, localise, insert, hold, release (with --steps scene the cell sees
     the steps for itself; in the twin the worker's hand is then in view)."""
@@ -151,33 +203,53 @@ def assemble(
             from hrca.cli.progress import print_event
 
             assert config is not None
+            cell = load_cell_config(config)
             events = EventBus()
             events.subscribe(print_event)
-            outcome = assemble_on_cell(
-                load_cell_config(config),
-                skill,
-                find_holes,
-                target,
-                events=events,
-                learner=learner,
-                scene_steps=settings,
-            )
+            with _rerun_record(rerun, f"assembly on {config}", cell) as recorder:
+                if recorder is not None:
+                    recorder.attach(events)
+                outcome = assemble_on_cell(
+                    cell,
+                    skill,
+                    find_holes,
+                    target,
+                    events=events,
+                    learner=learner,
+                    scene_steps=settings,
+                )
             _keep_correction(correction, learner)
             write_run(out, outcome, {"cell": str(config)})
             console.print(f"{outcome.message}. Run folder: {out}")
+            _said_recorded(rerun)
             if not outcome.success:
                 raise typer.Exit(1)
             return
-        with console.status("assembling"):
+        with (
+            _rerun_record(rerun, f"assembly, seed {seed}") as recorder,
+            console.status("assembling"),
+        ):
             run = assemble_in_twin(
-                skill, seed, find_holes, target, learner=learner, scene_steps=settings
+                skill,
+                seed,
+                find_holes,
+                target,
+                learner=learner,
+                scenario=_scenario(recorder),
+                scene_steps=settings,
             )
         _keep_correction(correction, learner)
         write_run(out, run.outcome, {"scene_seed": seed})
     console.print(twin_table("Assembly in the twin", [run]))
     console.print(f"Run folder: {out}")
+    _said_recorded(rerun)
     if not run.outcome.success:
         raise typer.Exit(1)
+
+
+def _said_recorded(path: Path | None) -> None:
+    if path is not None:
+        console.print(f"Rerun record: {path} (hrca view {path})")
 
 
 def _keep_correction(path: Path | None, learner) -> None:
@@ -216,9 +288,10 @@ def show_correction(
         console.print(f"{path}: {_describe(learner.correction())}")
 
 
-def _teach_on_cell(config_path: Path, out: Path) -> None:
+def _teach_on_cell(config_path: Path, out: Path, rerun: Path | None) -> None:
     """Teach on the real cell of `config_path`: the holes found first (learned detector, if
-    the cell has a camera), pedal to start (hands off), pedal to end."""
+    the cell has a camera), pedal to start (hands off), pedal to end; recorded to `rerun`
+    where given."""
     from hrca.cell.config import load_cell_config
     from hrca.cell.events import EventBus
     from hrca.cell.real import teach_on_cell
@@ -229,7 +302,10 @@ def _teach_on_cell(config_path: Path, out: Path) -> None:
     events = EventBus()
     events.subscribe(print_event)
     detector = make_detector("learned") if config.device("camera") is not None else None
-    teach_on_cell(config, out, detector, events)
+    with _rerun_record(rerun, f"teaching on {config_path}", config) as recorder:
+        if recorder is not None:
+            recorder.attach(events)
+        teach_on_cell(config, out, detector, events)
 
 
 @app.command()
@@ -242,6 +318,7 @@ def teach(
     config: CellFile = None,
     seed: Annotated[int, typer.Option(min=0, help="Scene seed (bar placement).")] = 0,
     person: Annotated[int, typer.Option(min=0, help="Seed of the simulated person.")] = 1,
+    rerun: RerunFile = None,
 ) -> None:
     """Record one demonstration of the insertion: in the twin the simulated person pushes; on
     the real cell a person does, between two pedal presses."""
@@ -251,18 +328,25 @@ def teach(
         if backend == "melfa":
             if config is None or controller != "ktc":
                 raise HrcaError("--backend melfa needs --config cell.toml and --controller ktc")
-            _teach_on_cell(config, out)
+            _teach_on_cell(config, out, rerun)
+            _said_recorded(rerun)
             return
         if backend != "sim":
             raise HrcaError(f"backend must be 'sim' or 'melfa', got {backend!r}")
-        with console.status(f"teaching with {controller}"):
-            run = demonstrate(controller, seed, person, out)
+        if rerun is not None and controller != "ktc":
+            raise HrcaError("--rerun records a teaching session: only with --controller ktc")
+        with (
+            _rerun_record(rerun, f"teaching, seed {seed}, person {person}") as recorder,
+            console.status(f"teaching with {controller}"),
+        ):
+            run = demonstrate(controller, seed, person, out, scenario=_scenario(recorder))
     figures = measures(run)
     console.print(
         f"{'Inserted' if run.inserted else 'Not inserted'} after {figures['time_s']:.2f} s; "
         f"peak hand force {figures['peak_force_n']:.1f} N, jerk norm {figures['jerk_norm']:.2f} "
         f"m/s³; stop: {run.stop}. Written to {out}"
     )
+    _said_recorded(rerun)
 
 
 @app.command()

@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.signal import butter, filtfilt
 
+from hrca.cell.events import EventBus
 from hrca.cell.teaching import open_demonstration
 from hrca.cell.twin.devices import twin_devices
 from hrca.cell.twin.teaching import TWIN_ROBOT, DemonstrationRun, first_motion, teach_in_twin
@@ -78,6 +79,7 @@ def demonstrate(
     max_duration: float = 60.0,
     person: TeacherParams = PERSON,
     drive_train: DriveTrain = DRIVE_TRAIN,
+    scenario: Callable[[SimCell, EventBus], None] | None = None,
 ) -> DemonstrationRun:
     """One demonstration of the insertion into the scene's target hole by the simulated person.
 
@@ -100,15 +102,21 @@ def demonstrate(
         How the simulated person moves and pushes.
     drive_train : DriveTrain
         The native teach mode's drive train (unused with the KTC).
+    scenario : callable, optional
+        With the KTC, `teach_in_twin`'s hook: called with the cell and the session's event
+        bus before it starts (e.g. `RerunRecorder.attach_twin`).
 
     Raises
     ------
     InvalidInputError
-        If `controller` is not one of `CONTROLLERS`.
+        If `controller` is not one of `CONTROLLERS`, or `scenario` is given with the native
+        teach mode (it runs no session: there is no event stream).
     """
     if controller == "ktc":
-        return teach_in_twin(scene_seed, person_seed, out, max_duration, person)
+        return teach_in_twin(scene_seed, person_seed, out, max_duration, person, scenario=scenario)
     if controller == "native":
+        if scenario is not None:
+            raise InvalidInputError("the native teach mode runs no session: no event stream")
         return native_demonstration(scene_seed, person_seed, out, max_duration, person, drive_train)
     raise InvalidInputError(f"controller must be one of {CONTROLLERS}, got {controller!r}")
 

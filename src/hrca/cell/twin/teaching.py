@@ -4,6 +4,7 @@ when the bolt is in."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -78,13 +79,16 @@ def teach_in_twin(
     max_duration: float = 60.0,
     teacher: TeacherParams | None = None,
     events: EventBus | None = None,
+    scenario: Callable[[SimCell, EventBus], None] | None = None,
 ) -> DemonstrationRun:
     """One demonstration of the insertion into the target hole of scene `scene_seed` by the
     simulated teacher of `person_seed` (its draws and the sensor's noise from that seed's own
-    streams), with the KTC, through a `TeachingSession`; recorded to `out` (HDF5) if given.
+    streams), with the KTC, through a `TeachingSession` publishing on `events` (a new bus by
+    default); recorded to `out` (HDF5) if given.
 
     The tool's load is calibrated first; the teacher presses the pedal to start (hands off)
-    and again when the bolt is in.
+    and again when the bolt is in. `scenario(cell, events)` is called before the session
+    starts, with the cell and the session's bus (e.g. `RerunRecorder.attach_twin`).
     """
     cell = SimCell.from_seed(scene_seed)
     hole = cell.scene.hole_poses()[cell.scene.target_hole]
@@ -111,6 +115,8 @@ def teach_in_twin(
         session = TeachingSession(
             devices, controller, out, TWIN_ROBOT, events, max_duration=max_duration, on_cycle=guide
         )
+        if scenario is not None:
+            scenario(cell, session.events)
         pedal.press()  # hands off: start
         outcome = session.run([hole])
         hand.release()
@@ -126,9 +132,14 @@ def teach_in_twin(
     )
 
 
-def demonstrate_and_learn(out_dir: Path, scene_seed: int = 0, person_seed: int = 100) -> Skill:
-    """Teach the insertion once in the twin (`teach_in_twin`), record it to DIR/demo.h5, learn
-    the skill and save it to DIR/skill.json.
+def demonstrate_and_learn(
+    out_dir: Path,
+    scene_seed: int = 0,
+    person_seed: int = 100,
+    scenario: Callable[[SimCell, EventBus], None] | None = None,
+) -> Skill:
+    """Teach the insertion once in the twin (`teach_in_twin`, with `scenario`), record it to
+    DIR/demo.h5, learn the skill and save it to DIR/skill.json.
 
     Raises
     ------
@@ -136,7 +147,7 @@ def demonstrate_and_learn(out_dir: Path, scene_seed: int = 0, person_seed: int =
         If the demonstration did not end with the bolt inserted.
     """
     out_dir.mkdir(parents=True, exist_ok=True)
-    run = teach_in_twin(scene_seed, person_seed, out_dir / "demo.h5")
+    run = teach_in_twin(scene_seed, person_seed, out_dir / "demo.h5", scenario=scenario)
     if not run.inserted:
         raise HrcaError(f"the demonstration did not end inserted (stop: {run.stop})")
     skill = Skill.from_demonstration(
