@@ -160,34 +160,35 @@ class RerunRecorder:
 
     def __call__(self, event: Event) -> None:
         """Record `event` (the bus's subscriber); never raises."""
-        if self._closed:
-            return
-        try:
-            self._record(event)
-        except Exception as error:
-            kind = type(event).__name__
-            if kind not in self._failed:
-                self._failed.add(kind)
-                log.warning("rerun record %s: a %s was not recorded: %s", self.path, kind, error)
+        if not self._closed:
+            self._guarded(type(event).__name__, self._record, event)
 
     def close(self) -> None:
-        """Send what is buffered, stop listening and finish the file (idempotent)."""
+        """Send what is buffered, stop listening and finish the file (idempotent; a failure
+        to send is logged, as in a session)."""
         if self._closed:
             return
         for _, unsubscribe in self._buses:
             unsubscribe()
-        try:
-            self._finish()
-        finally:
-            self._closed = True
-            self.recording.flush()
-            self.recording.disconnect()
+        self._guarded("last block", self._finish)
+        self._closed = True
+        self.recording.flush()
+        self.recording.disconnect()
 
     def __enter__(self) -> RerunRecorder:
         return self
 
     def __exit__(self, *exc_info: object) -> None:
         self.close()
+
+    def _guarded(self, what: str, call: Any, *arguments: Any) -> None:
+        """`call(*arguments)`, a failure logged (once per `what`) instead of raised."""
+        try:
+            call(*arguments)
+        except Exception as error:
+            if what not in self._failed:
+                self._failed.add(what)
+                log.warning("rerun record %s: a %s was not recorded: %s", self.path, what, error)
 
     def _record(self, event: Event) -> None:
         rr, recording = self._rerun, self.recording
