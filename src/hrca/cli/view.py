@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import importlib.util
 import os
+import re
 import subprocess
 import sys
 from collections.abc import Mapping, Sequence
@@ -31,8 +32,8 @@ BIND = "127.0.0.1"
 
 
 def rrd_files(path: Path) -> list[Path]:
-    """The records `path` names: itself if it is a file, else the .rrd files in the folder and
-    in its sub-folders one level down, sorted.
+    """The records `path` names: itself if it is a file, else the .rrd files in the folder,
+    then those in its sub-folders one level down (numbers in order: run_2 before run_10).
 
     Raises
     ------
@@ -44,7 +45,8 @@ def rrd_files(path: Path) -> list[Path]:
     if not path.exists():
         raise HrcaError(f"{path} does not exist: give a .rrd file or a folder holding one")
     if path.is_dir():
-        files = sorted((*path.glob("*.rrd"), *path.glob("*/*.rrd")))
+        files = sorted(path.glob("*.rrd"), key=_natural)
+        files += sorted(path.glob("*/*.rrd"), key=_natural)
         if not files:
             raise HrcaError(
                 f"{path} holds no .rrd file (nor do its sub-folders): record one with "
@@ -58,6 +60,11 @@ def rrd_files(path: Path) -> list[Path]:
         if not (start.startswith(RRD_MAGIC) and start[len(RRD_MAGIC) :].isdigit()):
             raise FileFormatError(f"{file} is not a rerun record (.rrd): it starts with {start!r}")
     return files
+
+
+def _natural(path: Path) -> list[str | int]:
+    """Sort key of `path` with its runs of digits as numbers."""
+    return [int(part) if part.isdigit() else part for part in re.split(r"(\d+)", str(path))]
 
 
 def has_display(environ: Mapping[str, str]) -> bool:
