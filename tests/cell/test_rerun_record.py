@@ -22,7 +22,7 @@ from hrca.cell.events import (
     StepChanged,
 )
 from hrca.cell.rerun_bodies import ModelBodies, arm_bodies, site_in_site
-from hrca.cell.rerun_record import RerunRecorder
+from hrca.cell.rerun_record import FORCE_SCALE, RerunRecorder
 from hrca.devices import CameraIntrinsics, RGBDFrame, RobotState, Wrench
 from hrca.errors import HrcaError
 from hrca.geometry import Pose
@@ -132,6 +132,12 @@ def test_a_hand_made_session_is_in_the_file(tmp_path):
     assert rows(record[f"/{layout.ROBOT}/link2/capsules"], static=True) == 1
     # Force arrows where the link samples had a finite reading.
     assert rows(record["/" + layout.WRENCH]) == 19  # not k = 10 (NaN) nor 99 (no reading)
+    # The tool points down: the sensor's -2 N along its z pushes up in the base frame, at the
+    # sensor 0.145 m above the tip.
+    (arrow,) = values(record["/" + layout.WRENCH], "Arrows3D:vectors")[0]
+    (origin,) = values(record["/" + layout.WRENCH], "Arrows3D:origins")[0]
+    assert np.allclose(arrow, [0.0, 0.0, 2.0 * FORCE_SCALE])
+    assert np.allclose(origin, [0.45, 0.0, 0.2996 + 0.145])
     holes = values(record["/" + layout.HOLES], "Points3D:positions")
     assert np.allclose(holes[0], [[0.44, 0.0, 0.12], [0.50, 0.0, 0.12]])
     labels = values(record["/" + layout.HOLES], "Points3D:labels")[0]

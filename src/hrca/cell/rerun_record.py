@@ -46,7 +46,7 @@ from hrca.cell.events import (
 from hrca.cell.rerun_bodies import ModelBodies, arm_bodies, site_in_site
 from hrca.cell.rerun_frame import log_frame
 from hrca.files import make_folder
-from hrca.geometry import Pose, quat_rotate
+from hrca.geometry import Pose, quat_multiply, quat_rotate
 from hrca.sim.hand_body import HAND_NAME
 from hrca.validation import positive_float
 
@@ -314,16 +314,17 @@ class RerunRecorder:
         """The force at the sensor's origin, in the base frame (T_base_tool · T_tool_sensor),
         FORCE_SCALE m/N long; samples without a finite reading are left out."""
         rr = self._rerun
-        T_tool_sensor = self._sensor_in_tool()
         rows = [s for s in links if s["wrench"] is not None and np.all(np.isfinite(s["wrench"]))]
         if not rows:
             return
-        origins, vectors = [], []
-        for s in rows:
-            T_base_sensor = s["tool"] @ T_tool_sensor
-            origins.append(T_base_sensor.position)
-            vectors.append(FORCE_SCALE * quat_rotate(T_base_sensor.quaternion, s["wrench"][:3]))
+        T_tool_sensor = self._sensor_in_tool()
+        p_tool = np.array([s["tool"].position for s in rows])
+        q_tool = np.array([s["tool"].quaternion for s in rows])
+        q_sensor = quat_multiply(q_tool, T_tool_sensor.quaternion)
+        origins = p_tool + quat_rotate(q_tool, T_tool_sensor.position)
+        force = np.array([s["wrench"][:3] for s in rows])
         index = [rr.TimeColumn(layout.TIMELINE, duration=[s["time"] for s in rows])]
+        vectors = FORCE_SCALE * quat_rotate(q_sensor, force)
         columns = rr.Arrows3D.columns(vectors=vectors, origins=origins)
         self.recording.send_columns(layout.WRENCH, index, columns)
 
