@@ -152,8 +152,12 @@ def test_a_hand_made_session_is_in_the_file(tmp_path):
     assert lines[0] == "assembly: insert: Keep clear."
     assert "safety stop: force over the limit" in lines
     assert lines[-1] == "assembly ended (failure): stopped"
-    (measured,) = values(record["/" + layout.MEASURED_PATH], "LineStrips3D:strips")[-1]
-    assert len(measured) == 21  # the path so far, at the link rate
+    segments = [
+        strip for (strip,) in values(record["/" + layout.MEASURED_PATH], "LineStrips3D:strips")
+    ]
+    assert len(segments) == 21  # one per link sample, each from the one before
+    assert np.allclose([a[1] for a in segments[:-1]], [b[0] for b in segments[1:]])
+    assert np.allclose(segments[-1][1], [0.45, 0.0, 0.3 - 0.04])
     assert "/" + layout.TRUTH_HOLES not in record  # no twin attached
 
 

@@ -25,7 +25,8 @@ TIMELINE = "time"
 WORLD = "world"
 #: One entity per body of the arm, ``world/robot/<body>`` (its geoms below it, static).
 ROBOT = "world/robot"
-#: The tool's path: measured (T_base_tool of the robot state) and commanded.
+#: The tool's path: measured (T_base_tool of the robot state) and commanded, one segment per
+#: sample.
 MEASURED_PATH = "world/tool/measured"
 COMMANDED_PATH = "world/tool/commanded"
 #: The insertion's planned path (PathPlanned) and the hole it was planned to.
@@ -81,10 +82,15 @@ def xyzw(quaternion: ArrayLike) -> NDArray:
 
 
 def blueprint(rerun: ModuleType) -> Any:
-    """The default blueprint: the cell in 3-D (all but the depth image) with the log under it
-    on the left; on the right the camera (colour and depth tabs) over the force, torque and
-    speed plots."""
+    """The default blueprint: the cell in 3-D (all but the depth image; the tool paths from
+    the start to the time cursor) with the log under it on the left; on the right the camera
+    (colour and depth tabs) over the force, torque and speed plots."""
     rrb = rerun.blueprint
+    so_far = rrb.VisibleTimeRange(
+        TIMELINE,
+        start=rrb.TimeRangeBoundary.infinite(),
+        end=rrb.TimeRangeBoundary.cursor_relative(),
+    )
     camera = rrb.Tabs(
         rrb.Spatial2DView(origin=IMAGE, contents=["$origin/**", f"- {DEPTH}"], name="colour"),
         rrb.Spatial2DView(origin=IMAGE, contents=["$origin/**", f"- {COLOR}"], name="depth"),
@@ -97,8 +103,13 @@ def blueprint(rerun: ModuleType) -> Any:
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(
-                # The depth image would also be drawn as points in 3-D: the cloud is there.
-                rrb.Spatial3DView(origin=WORLD, contents=["$origin/**", f"- {DEPTH}"], name="cell"),
+                rrb.Spatial3DView(
+                    origin=WORLD,
+                    # The depth image would be drawn as a second cloud in 3-D: left out.
+                    contents=["$origin/**", f"- {DEPTH}"],
+                    name="cell",
+                    overrides={f"/{path}": so_far for path in (MEASURED_PATH, COMMANDED_PATH)},
+                ),
                 rrb.TextLogView(origin=LOG, name="steps"),
                 row_shares=[4, 1],
             ),

@@ -9,8 +9,9 @@ What it records, where (`hrca.cell.rerun_layout`) and at what rate:
 - subsampled to `link_rate` (50 Hz by default; the first and last cycles always): the arm's
   bodies (their geoms once, from the twin's MuJoCo model, posed by its kinematics from the
   measured joints, the real cell's too), the force as an arrow at the sensor in the base
-  frame, the measured and the commanded tool paths (line strips of the path so far, sent
-  with every block), and in the twin the truth (bar, fixture, bolt, the worker's hand);
+  frame, the measured and the commanded tool paths (one segment per sample, which the
+  blueprint shows from the start to the time cursor), and in the twin the truth (bar,
+  fixture, bolt, the worker's hand);
 - as they come: the planned path, each camera frame with the holes found
   (`hrca.cell.rerun_frame`), and steps, messages, safety stops and the end in a text log.
 
@@ -114,10 +115,7 @@ class RerunRecorder:
         self._last_cycle: CycleSample | None = None
         self._last_link = -np.inf
         self._previous: tuple[float, NDArray] | None = None  # the last cycle sent (speed)
-        self._paths: dict[str, list[NDArray]] = {
-            layout.MEASURED_PATH: [],
-            layout.COMMANDED_PATH: [],
-        }
+        self._path_ends: dict[str, NDArray] = {}  # the last point of each path sent
         self._failed: set[str] = set()
         self._buses: list[tuple[EventBus, Any]] = []
         self._closed = False
@@ -134,6 +132,12 @@ class RerunRecorder:
             self.recording.log(entity, series, static=True)
         self.recording.log(layout.FORCE_NORM, rr.SeriesLines(names=["|F|"]), static=True)
         self.recording.log(layout.SPEED, rr.SeriesLines(names=["tool speed"]), static=True)
+        for entity, colour in (
+            (layout.MEASURED_PATH, MEASURED_COLOUR),
+            (layout.COMMANDED_PATH, COMMANDED_COLOUR),
+        ):
+            style = rr.LineStrips3D.from_fields(colors=[colour], radii=0.0005)
+            self.recording.log(entity, style, static=True)
 
     def attach(self, events: EventBus) -> RerunRecorder:
         """Subscribe to `events` (once: attaching to it again changes nothing); returns the
@@ -301,14 +305,16 @@ class RerunRecorder:
             names = self._truth.names
             _send_poses(rr, recording, layout.TRUTH, names, index, truth_p, truth_q)
         self._send_force_arrows(links)
-        recording.set_time(layout.TIMELINE, duration=float(times[-1]))
-        for entity, colour, new in (
-            (layout.MEASURED_PATH, MEASURED_COLOUR, [s["tool"].position for s in links]),
-            (layout.COMMANDED_PATH, COMMANDED_COLOUR, [s["command"] for s in links]),
+        for entity, points in (
+            (layout.MEASURED_PATH, np.array([s["tool"].position for s in links])),
+            (layout.COMMANDED_PATH, np.array([s["command"] for s in links])),
         ):
-            self._paths[entity].append(np.array(new))
-            strip = np.concatenate(self._paths[entity])
-            recording.log(entity, rr.LineStrips3D([strip], colors=[colour], radii=0.0005))
+            # One segment per sample, from the one before (the blueprint shows all of them
+            # up to the time cursor: the path so far).
+            starts = np.concatenate(([self._path_ends.get(entity, points[0])], points[:-1]))
+            self._path_ends[entity] = points[-1]
+            segments = np.stack((starts, points), axis=1)
+            recording.send_columns(entity, index, rr.LineStrips3D.columns(strips=segments))
 
     def _send_force_arrows(self, links: list[dict[str, Any]]) -> None:
         """The force at the sensor's origin, in the base frame (T_base_tool · T_tool_sensor),
