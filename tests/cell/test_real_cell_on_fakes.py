@@ -14,8 +14,8 @@ from hrca.cell.events import (
     CycleSample,
     EventBus,
     FrameCaptured,
-    PathPlanned,
     Message,
+    PathPlanned,
     SessionEnded,
     StepChanged,
 )
@@ -202,3 +202,52 @@ def test_a_teaching_session_records_a_push_on_the_fakes(tmp_path, fake_melfa, fa
     warnings = [e.text for e in seen if isinstance(e, Message) and e.level == "warning"]
     assert any("no new robot state" in text for text in warnings)
     assert len(demo) < sum(isinstance(e, CycleSample) for e in seen)
+
+
+def test_a_teaching_session_on_the_fakes_is_recorded_for_rerun(
+    tmp_path, fake_melfa, fake_netft, pedal
+):
+    """The real cell's record: the arm posed from the controller's joints through the twin's
+    model, every cycle's wrench, the force arrow turned by the cell file's T_tool_sensor."""
+    rerun = pytest.importorskip("rerun")
+    from hrca.cell import rerun_layout as layout
+    from hrca.cell.rerun_record import FORCE_SCALE, RerunRecorder
+
+    config = load_cell_config(cell_file(tmp_path, fake_melfa, fake_netft))
+    events = EventBus()
+    seen = []
+
+    def push_then_stop(event):
+        seen.append(event)
+        if isinstance(event, StepChanged) and event.step == "teaching":
+            fake_netft.wrench = np.array([0.0, 6.0, 0.0, 0.0, 0.0, 0.0])
+        cycles = sum(isinstance(e, CycleSample) for e in seen)
+        if isinstance(event, CycleSample) and cycles == 30:
+            fake_melfa.inject("drop", 3)  # three replies lost: the state repeats
+        if isinstance(event, CycleSample) and cycles == 100:
+            pedal.press()
+
+    events.subscribe(push_then_stop)
+    T_tool_sensor = config.device("force_torque").T_tool_sensor
+    with RerunRecorder(tmp_path / "teach.rrd", T_tool_sensor=T_tool_sensor) as recorder:
+        recorder.attach(events)
+        pedal.press()  # hands off: start
+        teach_on_cell(config, tmp_path / "demo.h5", events=events)
+    chunks = {}
+    for chunk in rerun.chunk.RrdReader(tmp_path / "teach.rrd").store().stream():
+        chunks.setdefault(chunk.entity_path, []).append(chunk)
+
+    def rows(entity):
+        return sum(c.num_rows for c in chunks.get("/" + entity, []) if not c.is_static)
+
+    times = [e.time for e in seen if isinstance(e, CycleSample)]
+    assert rows(layout.FORCE) == len(times) >= 100
+    assert rows(layout.SPEED) == int(np.sum(np.diff(times) > 0))  # the repeats have none
+    assert rows(f"{layout.ROBOT}/link3") > 5
+    assert not any(path.startswith("/world/truth") for path in chunks)
+    last = chunks["/" + layout.WRENCH][-1].to_record_batch()
+    (arrow,) = last.column("Arrows3D:vectors").to_pylist()[-1]
+    # The tool points down (A = π): the sensor's +y is the base's −y (the push turns the
+    # tool a few degrees about x by the time the pedal ends it).
+    assert np.linalg.norm(arrow) == pytest.approx(6.0 * FORCE_SCALE, rel=1e-3)
+    assert arrow[1] < -0.99 * 6.0 * FORCE_SCALE
