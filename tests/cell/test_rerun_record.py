@@ -251,3 +251,27 @@ def test_hrca_assemble_writes_the_record(tmp_path, skill):
     assert len(first_frame) == 3
     assert rows(record[f"/{layout.TRUTH}/bar"]) > 100
     assert rr.chunk.RrdReader(record_path).blueprints()  # opens with the default layout
+
+
+def test_hrca_demo_writes_one_record_per_session(tmp_path):
+    from hrca.cli import app
+    from hrca.cli.view import rrd_files
+
+    arguments = ["demo", "--out", str(tmp_path), "--runs", "1", "--detector", "classical"]
+    result = CliRunner().invoke(app, [*arguments, "--rerun"], env={"COLUMNS": "300"})
+    assert result.exit_code == 0, result.output
+    teaching, run = tmp_path / "teaching.rrd", tmp_path / "run_0" / "run.rrd"
+    assert rrd_files(tmp_path) == [teaching, run]  # what `hrca view OUT` opens
+    assert texts(read(teaching))[0].startswith("teaching: wait_for_start")
+    assert texts(read(run))[0].startswith("assembly: wait_for_bar")
+    assert rows(read(run)[f"/{layout.TRUTH}/bar"]) > 100
+
+
+def test_hrca_teach_records_only_a_session(tmp_path):
+    from hrca.cli import app
+
+    arguments = ["teach", "--controller", "native", "--out", str(tmp_path / "demo.h5")]
+    result = CliRunner().invoke(app, [*arguments, "--rerun", str(tmp_path / "teach.rrd")])
+    assert result.exit_code == 1
+    assert "only with --controller ktc" in result.output
+    assert not (tmp_path / "teach.rrd").exists()

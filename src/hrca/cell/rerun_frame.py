@@ -5,9 +5,9 @@ image.
 
 The point cloud is the valid depth on a grid of every `CLOUD_STRIDE`-th pixel (the bar, the
 fixture and the table around them), and every pixel within `HOLE_NEIGHBOURHOOD` of a hole
-found (the rims in full resolution), coloured by the image. The pinhole has no lens
-distortion (rerun's has none): with a distorted camera the cloud, deprojected with it, is
-right and the image is drawn undistorted-ideal.
+found (the rims in full resolution), coloured by the image. Rerun's pinhole has no lens
+distortion: the cloud is deprojected with the frame's distortion, the image drawn in 3-D
+without it.
 """
 
 from __future__ import annotations

@@ -52,6 +52,11 @@ def _rerun_record(path: Path | None, name: str, config: CellConfig | None = None
     return RerunRecorder(path, name, T_tool_sensor=getattr(sensor, "T_tool_sensor", None))
 
 
+def _scenario(recorder: Any) -> Any:
+    """The twin's `scenario` hook that records the run (None without a recorder)."""
+    return None if recorder is None else recorder.attach_twin
+
+
 @app.command()
 def demo(
     out: Annotated[Path, typer.Option(help="Folder for the demonstration, skill and runs.")] = Path(
@@ -113,11 +118,6 @@ def demo(
     console.print(f"{ok}/{runs} assembled. Run folders: {out}/run_*/ (run.json, insertion.png)")
     if rerun:
         console.print(f"Rerun records: {out}/teaching.rrd, {out}/run_*/run.rrd (hrca view {out})")
-
-
-def _scenario(recorder: Any) -> Any:
-    """The twin's `scenario` hook that records the run (None without a recorder)."""
-    return None if recorder is None else recorder.attach_twin
 
 
 @app.command()
