@@ -46,6 +46,7 @@ from hrca.cell.events import (
 )
 from hrca.cell.rerun_bodies import ModelBodies, arm_bodies, site_in_site
 from hrca.cell.rerun_frame import log_frame
+from hrca.errors import FileWriteError
 from hrca.files import make_folder
 from hrca.geometry import Pose, quat_multiply, quat_rotate
 from hrca.sim.hand_body import HAND_NAME
@@ -123,7 +124,10 @@ class RerunRecorder:
         self.recording = rr.RecordingStream("hrca")
         self.recording.set_log_time_enabled(False)
         self.recording.set_log_tick_enabled(False)
-        self.recording.save(self.path, default_blueprint=layout.blueprint(rr))
+        try:
+            self.recording.save(self.path, default_blueprint=layout.blueprint(rr))
+        except RuntimeError as error:  # rerun's own, e.g. "Failed to create file"
+            raise FileWriteError(f"cannot write {path}: {error}") from error
         self.recording.send_recording_name(name)
         self.recording.log(layout.WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         for entity, names in ((layout.FORCE, "xyz"), (layout.TORQUE, "xyz")):
