@@ -1,5 +1,6 @@
-"""Bodies of a MuJoCo model as rerun entities (rerun reads no MJCF of a model built in code):
-each body's geoms once, static, in the body's frame, and the bodies' poses over time, either
+"""Bodies of a MuJoCo model as rerun entities (the twin's model is built in code, not read
+from an MJCF file: its compiled geoms are logged directly): each body's geoms once, static,
+in the body's frame, and the bodies' poses over time, either
 from the arm's joint angles through the model's own kinematics (`mj_kinematics` on an
 `MjData` of its own, so the real cell's joints draw the same arm) or from a live `MjData`
 (the twin's ground truth).
