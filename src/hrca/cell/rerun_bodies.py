@@ -1,9 +1,8 @@
 """Bodies of a MuJoCo model as rerun entities (the twin's model is built in code, not read
 from an MJCF file: its compiled geoms are logged directly): each body's geoms once, static,
-in the body's frame, and the bodies' poses over time, either
-from the arm's joint angles through the model's own kinematics (`mj_kinematics` on an
-`MjData` of its own, so the real cell's joints draw the same arm) or from a live `MjData`
-(the twin's ground truth).
+in the body's frame, and the bodies' poses over time, either from the arm's joint angles
+through the model's own kinematics (`mj_kinematics` on an `MjData` of its own, so the real
+cell's joints draw the same arm) or from a live `MjData` (the twin's ground truth).
 
 Boxes, spheres, ellipsoids, capsules, cylinders and meshes are drawn; planes and height
 fields are not (the table). Quaternions are converted to rerun's (x, y, z, w) by `xyzw`.
