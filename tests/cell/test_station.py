@@ -6,7 +6,9 @@ import time
 
 import numpy as np
 import pytest
+import rerun as rr
 
+from hrca.cell import rerun_layout as layout
 from hrca.cell.events import CycleSample, SafetyStop
 from hrca.cell.operator_stop import LatchedRobot, OperatorStopError, StopLatch
 from hrca.cell.station import DISCONNECTED, Station
@@ -45,6 +47,7 @@ def station(tmp_path_factory):
         tmp_path_factory.mktemp("cell"),
         make_detector("classical"),
         subscribers=[heard],
+        record=True,
     )
     station.heard = heard
     station.client_connected()
@@ -81,6 +84,14 @@ def test_teach_learn_and_assemble_through_the_virtual_pedal(station):
     assert row.hole == 1
     assert row.localization_error_mm < 1.0
     assert (station.folder / row.folder / "run.json").is_file()
+    # The rerun records of both sessions, read back with rerun's reader.
+    for record in (
+        station.folder / "demos" / "take_001.rrd",
+        station.folder / row.folder / "run.rrd",
+    ):
+        entities = {c.entity_path for c in rr.chunk.RrdReader(record).store().stream()}
+        assert {f"/{layout.FORCE}", f"/{layout.ROBOT}/link3", f"/{layout.TRUTH}/bar"} <= entities
+    assert f"/{layout.PLAN}" in entities
     # What the panel draws: the holes found on the frame (numbered, the target marked), the
     # plan, the path, the arm's joints, the wrench, the truth.
     # (the last frame is the look after the insertion: the bolt hides the target)

@@ -48,7 +48,7 @@ def free_port():
 def panel_url(tmp_path):
     port = free_port()
     command = [sys.executable, "-m", "hrca.cli", "panel", "--detector", "classical"]
-    command += ["--folder", str(tmp_path / "cell"), "--port", str(port), "--rate", "2"]
+    command += ["--folder", str(tmp_path / "cell"), "--port", str(port), "--rate", "2", "--rerun"]
     log = (tmp_path / "panel.log").open("w")
     env = {k: v for k, v in os.environ.items() if not k.startswith("PYTEST")}  # NiceGUI reads it
     server = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT, env=env)
@@ -148,6 +148,7 @@ def test_teach_learn_assemble_and_stop_in_the_browser(panel_url, tmp_path):
         results = page.get_by_test_id("results")
         expect(results).to_contain_text("inserted", timeout=30_000)
         expect(results).to_contain_text("runs/run_001")
+        assert (tmp_path / "cell" / "runs" / "run_001" / "run.rrd").stat().st_size > 0
 
         page.get_by_test_id("assemble").click()
         at("wait_for_bar")

@@ -18,6 +18,7 @@ from hrca.cell.config import CellConfig
 from hrca.cell.devices import build_controller, build_devices
 from hrca.cell.events import EventBus
 from hrca.cell.real import holes_before_teaching, robot_name
+from hrca.cell.rerun_record import RerunRecorder
 from hrca.cell.station_cell import AssemblyRun, StationCell, Wrap
 from hrca.cell.teaching import TeachingSession
 from hrca.control.teaching import TeachingOutcome
@@ -79,6 +80,11 @@ class RealStationCell(StationCell):
             raise HrcaError(f"{self.config.path} has no [camera]")
         with devices.camera:
             return devices.camera.capture()
+
+    def recorder(self, path: Path, name: str, events: EventBus) -> RerunRecorder:
+        sensor = self.config.device("force_torque")
+        T_tool_sensor = getattr(sensor, "T_tool_sensor", None)
+        return RerunRecorder(path, name, T_tool_sensor=T_tool_sensor).attach(events)
 
     def link_positions(self, joints: NDArray) -> NDArray:
         """Through the twin's model of the arm (the same kinematics as the real one's)."""

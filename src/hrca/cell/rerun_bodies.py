@@ -21,6 +21,7 @@ from numpy.typing import NDArray
 from hrca.cell.rerun_layout import xyzw
 from hrca.geometry import Pose, quat_rotate
 from hrca.sim.arm import JOINT_NAMES
+from hrca.sim.arm_kinematics import ArmKinematics
 
 _GEOM = mujoco.mjtGeom
 
@@ -60,8 +61,7 @@ class ModelBodies:
     def __init__(self, model: mujoco.MjModel, names: Sequence[str]) -> None:
         self.model, self.names = model, tuple(names)
         self.ids = np.array([model.body(name).id for name in self.names], dtype=int)
-        self._qpos = np.array([model.jnt_qposadr[model.joint(j).id] for j in JOINT_NAMES])
-        self._data = mujoco.MjData(model)
+        self._kinematics = ArmKinematics(model)
 
     def log_geoms(self, recording: Any, rerun: ModuleType, root: str) -> None:
         """Log every body's geoms, static, at ``root/<body>/<kind>`` in the body's frame."""
@@ -76,9 +76,7 @@ class ModelBodies:
         positions = np.empty((len(joints), len(self.ids), 3))
         quaternions = np.empty((len(joints), len(self.ids), 4))
         for k, q in enumerate(joints):
-            self._data.qpos[self._qpos] = q
-            mujoco.mj_kinematics(self.model, self._data)
-            positions[k], quaternions[k] = self.poses_in(self._data)
+            positions[k], quaternions[k] = self.poses_in(self._kinematics.at(q))
         return positions, quaternions
 
     def poses_in(self, data: mujoco.MjData) -> tuple[NDArray, NDArray]:

@@ -14,6 +14,7 @@ the page showed (`SharedPedal`). When the last front end goes away while a sessi
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import queue
 import threading
@@ -180,6 +181,9 @@ class Station:
         How much of the wrench and the tool speed `view` keeps [s].
     limits : SafetyLimits, optional
         The KTC's limits drawn with the plots (the cell's; the defaults otherwise).
+    record : bool
+        Write a rerun record of every session beside its files: demos/take_NNN.rrd,
+        runs/run_NNN/run.rrd (`hrca view` opens them).
     """
 
     def __init__(
@@ -191,6 +195,7 @@ class Station:
         subscribers: Sequence[Subscriber] = (),
         history: float = 10.0,
         limits: SafetyLimits | None = None,
+        record: bool = False,
     ) -> None:
         self.folder, self.detector = Path(folder), detector
         self.cell: StationCell | None = None
@@ -198,6 +203,7 @@ class Station:
         self.settings = settings or TaskSettings()
         self.limits = limits or SafetyLimits()
         self.subscribers = tuple(subscribers)
+        self.record = record
         self.history = history
         for sub in ("demos", "skills", "runs"):
             (self.folder / sub).mkdir(parents=True, exist_ok=True)
@@ -422,6 +428,11 @@ class Station:
             if self.cell is not None:
                 self.cell.close()
 
+    def _cell(self) -> StationCell:
+        """The cell (jobs run only once it started: `_submit` says so otherwise)."""
+        assert self.cell is not None
+        return self.cell
+
     def _run_jobs(self) -> None:
         while (item := self._jobs.get()) is not None:
             name, job = item
@@ -457,10 +468,18 @@ class Station:
             s.failure, s.plan, s.path, s.entered = None, None, [], []
         self._last_position = None
 
+    def _recording(self, path: Path, name: str, bus: EventBus):
+        """A rerun record of the session on `bus` to `path` (a no-op where not recording)."""
+        if not self.record:
+            return contextlib.nullcontext()
+        return self._cell().recorder(path, name, bus)
+
     def _teach(self, out: Path) -> None:
         self._begin()
+        bus = self._bus()
         try:
-            self.cell.teach(self._wrap, out, self._bus())
+            with self._recording(out.with_suffix(".rrd"), f"teaching, {out.name}", bus):
+                self._cell().teach(self._wrap, out, bus)
         finally:
             self._refresh_truth()
 
@@ -473,7 +492,7 @@ class Station:
         self._say("info", f"learned {name} from {take} ({skill.source['duration_s']:.1f} s)")
 
     def _look(self) -> None:
-        frame = self.cell.look()
+        frame = self._cell().look()
         detections = self.detector(frame)
         self._show(frame, detections, self._target)
         self._say("info", f"{len(detections.holes)} holes found; click one to choose it")
@@ -484,14 +503,16 @@ class Station:
             if self.stop_latch.reason is not None or self._state.safety_stops:
                 break
             self._begin()
-            try:
-                run = self.cell.assemble(
-                    self._wrap, skill, self.detector, self._target, self._bus(), self.settings
-                )
-            finally:
-                self._refresh_truth()
             number = len(self._state.results) + 1
             folder = f"runs/run_{number:03d}"
+            bus = self._bus()
+            try:
+                with self._recording(self.folder / folder / "run.rrd", f"run {number}", bus):
+                    run = self._cell().assemble(
+                        self._wrap, skill, self.detector, self._target, bus, self.settings
+                    )
+            finally:
+                self._refresh_truth()
             write_run(self.folder / folder, run.outcome, run.record)
             error = run.localization_error
             row = RunRow(
@@ -506,7 +527,7 @@ class Station:
                 self._state.results.append(row)
 
     def _refresh_truth(self) -> None:
-        truth = self.cell.truth()
+        truth = self._cell().truth()
         with self._lock:
             self._state.truth = truth
 
@@ -554,7 +575,7 @@ class Station:
         links = None
         if now - self._last_link >= 0.1:
             self._last_link = now
-            links = self.cell.link_positions(state.joints)
+            links = self._cell().link_positions(state.joints)
         with self._lock:
             s = self._state
             s.history.append((now, *force, float(np.linalg.norm(force)), speed))

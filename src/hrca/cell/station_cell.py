@@ -14,6 +14,7 @@ from hrca.assembly.skill import Skill
 from hrca.assembly.task import TaskOutcome, TaskSettings
 from hrca.cell.devices import CellDevices
 from hrca.cell.events import EventBus
+from hrca.cell.rerun_record import RerunRecorder
 from hrca.control.teaching import TeachingOutcome
 from hrca.devices import RGBDFrame
 from hrca.geometry import Pose
@@ -89,6 +90,11 @@ class StationCell(ABC):
     def link_positions(self, joints: NDArray) -> NDArray:
         """The arm's joint origins (K, 3) [m], base frame, from the base to the tool's tip,
         for joint angles `joints` (6,) [rad]."""
+
+    @abstractmethod
+    def recorder(self, path: Path, name: str, events: EventBus) -> RerunRecorder:
+        """A rerun record of the session publishing on `events`, written to `path` (with the
+        twin's truth where there is one)."""
 
     def truth(self) -> Truth | None:
         """Where the parts are (the twin only; None on a real cell)."""

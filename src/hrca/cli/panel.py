@@ -407,6 +407,13 @@ def panel(
     rate: Annotated[
         float, typer.Option(min=0.1, max=100.0, help="The twin's simulated seconds per second.")
     ] = 1.0,
+    rerun: Annotated[
+        bool,
+        typer.Option(
+            help="A rerun record of every session: FOLDER/demos/take_NNN.rrd, "
+            "FOLDER/runs/run_NNN/run.rrd (`hrca view FOLDER/runs` opens them)."
+        ),
+    ] = False,
 ) -> None:
     """Serve the operator panel: teach, learn and assemble on the twin (default) or on the
     real cell from a browser, with STOP, the camera, the wrench and a 3-D view."""
@@ -424,7 +431,8 @@ def panel(
         if backend == "melfa" and config is None:
             raise HrcaError("--backend melfa needs --config cell.toml")
         find_holes = make_detector(detector)
-        station = Station(_cell_maker(backend, config, seed, rate, find_holes), folder, find_holes)
+        maker = _cell_maker(backend, config, seed, rate, find_holes)
+        station = Station(maker, folder, find_holes, record=rerun)
     if token is not None:
         web.add_middleware(TokenGuard, token=token)
     console.print(f"Operator panel on http://{host}:{port}/ (cell folder {folder})")

@@ -28,11 +28,16 @@ class ArmKinematics:
         self._qpos = [int(model.jnt_qposadr[j]) for j in self._joints]
         self._tcp = model.site("tcp").id
 
+    def at(self, joints: NDArray) -> mujoco.MjData:
+        """Its own `MjData` posed at joint angles `joints` (6,) [rad], after the kinematics
+        (bodies' `xpos`, `xquat`, joints' `xanchor`, sites' `site_xpos` in the base frame);
+        valid until the next call."""
+        self.data.qpos[self._qpos] = finite_array("joints", joints, (len(JOINT_NAMES),))
+        mujoco.mj_kinematics(self.model, self.data)
+        return self.data
+
     def joint_origins(self, joints: NDArray) -> NDArray:
         """The six joints' origins and the tool centre point (7, 3) [m], base frame, for
         joint angles `joints` (6,) [rad]."""
-        joints = finite_array("joints", joints, (len(JOINT_NAMES),))
-        self.data.qpos[self._qpos] = joints
-        mujoco.mj_kinematics(self.model, self.data)
-        origins = self.data.xanchor[self._joints]
-        return np.vstack((origins, self.data.site_xpos[self._tcp]))
+        data = self.at(joints)
+        return np.vstack((data.xanchor[self._joints], data.site_xpos[self._tcp]))

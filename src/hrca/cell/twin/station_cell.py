@@ -15,6 +15,7 @@ from hrca.assembly.task import TaskSettings
 from hrca.cell.assembly import AssemblySession
 from hrca.cell.devices import CellDevices, build_controller
 from hrca.cell.events import EventBus, StepChanged
+from hrca.cell.rerun_record import RerunRecorder
 from hrca.cell.station_cell import AssemblyRun, StationCell, Truth, Wrap
 from hrca.cell.teaching import TeachingSession
 from hrca.cell.twin.assembly import score_twin_run
@@ -148,6 +149,9 @@ class TwinStationCell(StationCell):
         if self._kinematics is None:
             self._kinematics = ArmKinematics(self.cell.model)
         return self._kinematics.joint_origins(joints)
+
+    def recorder(self, path: Path, name: str, events: EventBus) -> RerunRecorder:
+        return RerunRecorder(path, name).attach_twin(self.cell, events)
 
     def truth(self) -> Truth:
         bar = self.cell.scene.bar
