@@ -58,6 +58,8 @@ def station(tmp_path_factory):
 
 def test_teach_learn_and_assemble_through_the_virtual_pedal(station):
     assert station.assemble() == "choose or learn a skill first"
+    assert station.end_demonstration() == "no demonstration is being recorded"
+    assert station.view().image.shape == (480, 640, 3)  # the camera's view of the bar placed
     assert station.teach() is None
     assert station.teach().startswith("busy")
     view = wait_for(station, lambda v: v.step == "wait_for_start", "the start of teaching")

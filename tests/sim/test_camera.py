@@ -492,3 +492,17 @@ def test_triton_loads_after_rendering_on_either_backend(backend):
     result = _python(RENDER_THEN_TRITON, MUJOCO_GL=backend)
     assert result.returncode == 0, (result.returncode, result.stderr[-2000:])
     assert result.stdout.strip() == "ok"
+
+
+def test_a_preview_is_the_colour_and_draws_nothing_from_the_noise(cell):
+    with (
+        SimRGBDCamera(cell, np.random.default_rng(5), D435_NOISE) as watched,
+        SimRGBDCamera(cell, np.random.default_rng(5), D435_NOISE) as alone,
+    ):
+        preview = watched.preview()
+        frame = watched.capture()
+        reference = alone.capture()
+    assert preview.shape == (480, 640, 3)
+    assert preview.dtype == np.uint8
+    np.testing.assert_array_equal(preview, frame.color)  # one renderer, the same scene
+    np.testing.assert_array_equal(frame.depth, reference.depth)  # same path: same draws

@@ -118,6 +118,7 @@ class StationView:
     history: NDArray
     force_limit: float
     impact_limit: float
+    ktc_force_limit: float
     speed_limit: float
     links: NDArray | None
     plan: NDArray | None
@@ -258,6 +259,7 @@ class Station:
                 history=np.array(rows).reshape(-1, 6),
                 force_limit=self.settings.force_limit,
                 impact_limit=self.settings.impact_limit,
+                ktc_force_limit=self.limits.force_limit,
                 speed_limit=self.limits.speed,
                 links=s.links,
                 plan=s.plan,
@@ -310,6 +312,13 @@ class Station:
         if not waiting:
             return "no step waits for the pedal now"
         return self.pedal.press(step_number)
+
+    def end_demonstration(self) -> str | None:
+        """End the demonstration under way (a press of the pedal while teaching)."""
+        view = self.view()
+        if view.step != "teaching" or view.job is None:
+            return "no demonstration is being recorded"
+        return self.press_pedal(view.step_number)
 
     def teach(self) -> str | None:
         """Start a demonstration (the pedal then starts and ends the recording)."""
@@ -419,6 +428,7 @@ class Station:
             self.cell_name = f"not started: {error}"
             raise
         self.cell_name = self.cell.name
+        self.cell.on_live = self._live
         self._refresh_truth()
 
     def _work(self) -> None:
@@ -466,6 +476,7 @@ class Station:
         with self._lock:
             s = self._state
             s.failure, s.plan, s.path, s.entered = None, None, [], []
+            s.marks, s.detections = (), None  # the holes of an earlier frame: gone
         self._last_position = None
 
     def _recording(self, path: Path, name: str, bus: EventBus):
@@ -527,9 +538,19 @@ class Station:
                 self._state.results.append(row)
 
     def _refresh_truth(self) -> None:
-        truth = self._cell().truth()
+        """After a job: the truth and the camera's image of the cell as it is now (where
+        there is one; the twin has placed its next bar)."""
+        cell = self._cell()
+        truth, image = cell.truth(), cell.preview()
         with self._lock:
             self._state.truth = truth
+        if image is not None:
+            self._live(image)
+
+    def _live(self, image: NDArray) -> None:
+        with self._lock:
+            self._state.image = image
+            self._state.frame_number += 1
 
     # -- following the sessions (on the worker thread) -----------------------------------------
 

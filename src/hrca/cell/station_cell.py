@@ -53,6 +53,9 @@ class StationCell(ABC):
 
     #: Shown to the operator (e.g. "MuJoCo twin", "cell.toml").
     name: str
+    #: Told of a colour image (H, W, 3) uint8 of the camera now and then while a session runs,
+    #: where the cell can show one without disturbing the session (set by the station).
+    on_live: Callable[[NDArray], None] | None = None
 
     @abstractmethod
     def teach(self, wrap: Wrap, out: Path, events: EventBus) -> TeachingOutcome:
@@ -98,6 +101,12 @@ class StationCell(ABC):
 
     def truth(self) -> Truth | None:
         """Where the parts are (the twin only; None on a real cell)."""
+        return None
+
+    def preview(self) -> NDArray | None:
+        """A colour image (H, W, 3) uint8 of the camera now, between sessions, where the cell
+        can take one without a session (the twin; None on a real cell, whose camera the
+        sessions open)."""
         return None
 
     def close(self) -> None:  # noqa: B027 (most cells hold nothing open)

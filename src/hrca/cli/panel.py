@@ -209,7 +209,11 @@ def build_panel(station: Station) -> Callable[[], None]:
                         "wrench (sensor frame)",
                         ("Fx", "Fy", "Fz", "|F|"),
                         "N",
-                        {"force limit": limits.force_limit, "impact": limits.impact_limit},
+                        {
+                            "task": limits.force_limit,
+                            "impact": limits.impact_limit,
+                            "KTC": limits.ktc_force_limit,
+                        },
                         -20.0,
                     )
                 ).classes("w-full h-56")
@@ -233,6 +237,10 @@ def build_panel(station: Station) -> Callable[[], None]:
                     _tag(
                         ui.button("Start demonstration", on_click=lambda: act(station.teach())),
                         "teach",
+                    )
+                    _tag(
+                        ui.button("End", on_click=lambda: act(station.end_demonstration())),
+                        "end-demonstration",
                     )
                     _tag(
                         ui.button("Discard last", on_click=lambda: act(station.discard_take())),

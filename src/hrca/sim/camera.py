@@ -296,23 +296,7 @@ class SimRGBDCamera(RGBDCamera):
             "depth_true" (H, W) float32 [m] (0 = nothing seen) and, unless turned off,
             "segmentation" (H, W) int32 geom ids (-1 = nothing seen; see `labels`).
         """
-        self.connect()
-        gl, scene, context = self._gl, self._scene, self._context
-        if gl is None or scene is None or context is None:  # pragma: no cover - connect raises
-            raise DeviceError("the camera's renderer is not connected")
-        self._sync()
-        gl.make_current()
-        mujoco.mjv_updateScene(
-            self.cell.model,
-            self._data,
-            self._option,
-            None,
-            self._view,
-            mujoco.mjtCatBit.mjCAT_ALL,
-            scene,
-        )
-        mujoco.mjr_render(self._rect, scene, context)
-        mujoco.mjr_readPixels(self._rgb, self._zbuffer, self._rect, context)
+        scene, context = self._render()
         color = self._rgb[::-1].copy()  # OpenGL's rows run bottom-up
         depth_true = self._linear_depth(self._zbuffer[::-1])
         extras = {"depth_true": depth_true}
@@ -330,6 +314,34 @@ class SimRGBDCamera(RGBDCamera):
             T_base_camera=self._calibrated(self._extrinsics()),
             extras=extras,
         )
+
+    def preview(self) -> NDArray:
+        """The colour image (H, W, 3) uint8 of the cell as it is now, for a person to watch:
+        no depth, no noise (the noise's random stream is not drawn from), no segmentation."""
+        self._render()
+        return self._rgb[::-1].copy()
+
+    def _render(self) -> tuple[mujoco.MjvScene, mujoco.MjrContext]:
+        """Render the cell now into the colour and depth buffers (connecting first if
+        needed); returns the scene and context drawn with."""
+        self.connect()
+        gl, scene, context = self._gl, self._scene, self._context
+        if gl is None or scene is None or context is None:  # pragma: no cover - connect raises
+            raise DeviceError("the camera's renderer is not connected")
+        self._sync()
+        gl.make_current()
+        mujoco.mjv_updateScene(
+            self.cell.model,
+            self._data,
+            self._option,
+            None,
+            self._view,
+            mujoco.mjtCatBit.mjCAT_ALL,
+            scene,
+        )
+        mujoco.mjr_render(self._rect, scene, context)
+        mujoco.mjr_readPixels(self._rgb, self._zbuffer, self._rect, context)
+        return scene, context
 
     def _sync(self) -> None:
         """Copy the cell's state and compute the poses that rendering needs (the cell's own

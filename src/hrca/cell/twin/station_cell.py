@@ -27,6 +27,7 @@ from hrca.devices import RGBDFrame, RobotState, Wrench
 from hrca.errors import HrcaError
 from hrca.randomness import Stream, stream
 from hrca.sim.arm_kinematics import ArmKinematics
+from hrca.sim.camera import SimRGBDCamera
 from hrca.sim.carry import bar_pose_now, hole_poses_now
 from hrca.sim.cell import SimCell
 from hrca.sim.pacing import RealTimePacer
@@ -49,12 +50,18 @@ class TwinStationCell(StationCell):
         Simulated seconds per wall second (1: real time).
     person : int
         The simulated teacher's seed.
+    live_period : float
+        How often `on_live` is shown the camera's colour image while a session runs
+        [simulated s] (a render of ≈ 10 ms that draws nothing from the camera's noise).
     """
 
     name = "MuJoCo twin"
 
-    def __init__(self, seed: int = 1, rate: float = 1.0, person: int = 100) -> None:
+    def __init__(
+        self, seed: int = 1, rate: float = 1.0, person: int = 100, live_period: float = 0.5
+    ) -> None:
         self.seed, self.rate, self.person = seed, rate, person
+        self.live_period = live_period
         self._load: ToolLoad | None = None
         self._kinematics: ArmKinematics | None = None
         self._place(seed)
@@ -67,6 +74,13 @@ class TwinStationCell(StationCell):
         self.devices.__enter__()
         self.pacer = RealTimePacer(self.cell, self.rate)
         self.cell.advance(0.1)
+        self._next_live = self.cell.time
+        self.cell.on_step(self._live)
+
+    def _live(self) -> None:
+        if self.on_live is not None and self.cell.time >= self._next_live:
+            self._next_live = self.cell.time + self.live_period
+            self.on_live(self.preview())
 
     def next_scene(self) -> None:
         """Bring the next bar (scene `seed + 1`)."""
@@ -152,6 +166,11 @@ class TwinStationCell(StationCell):
 
     def recorder(self, path: Path, name: str, events: EventBus) -> RerunRecorder:
         return RerunRecorder(path, name).attach_twin(self.cell, events)
+
+    def preview(self) -> NDArray:
+        camera = self.devices.camera
+        assert isinstance(camera, SimRGBDCamera)
+        return camera.preview()
 
     def truth(self) -> Truth:
         bar = self.cell.scene.bar
