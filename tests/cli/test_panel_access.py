@@ -68,3 +68,13 @@ def test_a_websocket_without_the_token_is_closed():
     sent.clear()
     asyncio.run(go([(b"cookie", f"{COOKIE}={TOKEN}".encode())], b"EIO=4"))
     assert sent == [{"type": "websocket.accept"}]
+
+
+def test_hrca_panel_refuses_a_network_address_without_a_token():
+    from typer.testing import CliRunner
+
+    from hrca.cli import app
+
+    result = CliRunner().invoke(app, ["panel", "--host", "0.0.0.0"], env={"COLUMNS": "200"})
+    assert result.exit_code == 1
+    assert "needs --token" in result.output

@@ -5,11 +5,11 @@ $HRCA_PANEL_SCREENSHOTS (docs/panel/ holds the ones docs/panel.md shows) or the 
 folder."""
 
 import os
-import re
 import socket
 import subprocess
 import sys
 import time
+import urllib.error
 import urllib.request
 from pathlib import Path
 
@@ -17,6 +17,7 @@ import pytest
 from playwright.sync_api import expect, sync_playwright
 
 CHROMIUM = "/usr/bin/chromium"
+TOKEN = "browser-test-token-0123456789"
 ARGS = [
     "--headless",
     "--no-sandbox",
@@ -44,26 +45,35 @@ def free_port():
         return s.getsockname()[1]
 
 
+def status(url):
+    """The HTTP status of a GET of `url` (None: nothing answers yet)."""
+    try:
+        return urllib.request.urlopen(url, timeout=2).status
+    except urllib.error.HTTPError as error:
+        return error.code
+    except OSError:
+        return None
+
+
 @pytest.fixture
 def panel_url(tmp_path):
     port = free_port()
     command = [sys.executable, "-m", "hrca.cli", "panel", "--detector", "classical"]
     command += ["--folder", str(tmp_path / "cell"), "--port", str(port), "--rate", "2", "--rerun"]
+    command += ["--token", TOKEN]  # served on loopback, yet every request must carry it
     log = (tmp_path / "panel.log").open("w")
     env = {k: v for k, v in os.environ.items() if not k.startswith("PYTEST")}  # NiceGUI reads it
     server = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT, env=env)
     url = f"http://127.0.0.1:{port}/"
     try:
         end = time.monotonic() + 120
-        while True:
-            try:
-                urllib.request.urlopen(url, timeout=2)
-                break
-            except OSError:
-                if server.poll() is not None or time.monotonic() > end:
-                    pytest.fail((tmp_path / "panel.log").read_text())
-                time.sleep(0.3)
-        yield url
+        while (code := status(url)) is None:
+            if server.poll() is not None or time.monotonic() > end:
+                pytest.fail((tmp_path / "panel.log").read_text())
+            time.sleep(0.3)
+        assert code == 401  # no token, no page
+        assert status(f"{url}?token=wrong-{TOKEN}") == 401
+        yield f"{url}?token={TOKEN}"
     finally:
         server.terminate()
         server.wait(30)
@@ -114,27 +124,21 @@ def test_teach_learn_assemble_and_stop_in_the_browser(panel_url, tmp_path):
         shot("6-insert")
         at("hold")
         shot("7-hold")
-        # Two browsers press the pedal for the same step: one press counts, the other is told.
+        # Two browsers press the pedal for the same step at once: one press counts; the
+        # other is refused with the reason, or, where the step had already moved on and the
+        # server had disabled its button, ignored.
         other = browser.new_page()
         other.goto(panel_url)
         expect(other.get_by_test_id("pedal")).to_be_enabled(timeout=30_000)
-        # (a click on a button the page has already disabled presses nothing, and is fine)
-        press = """() => {
-          const button = document.querySelector('[data-testid=pedal]');
-          const disabled = button.disabled;
-          button.click();
-          return disabled;
-        }"""
-        assert not other.evaluate(press)
-        disabled = page.evaluate(press)  # at once, before the page has seen the step change
-        refusal = re.compile(
-            "the pedal was pressed already for this step|the step has changed"
-            "|no step waits for the pedal now"
-        )
-        end = time.monotonic() + 10
-        while not disabled and not any(p.get_by_text(refusal).count() for p in (page, other)):
-            assert time.monotonic() < end, "neither page was told its press did not count"
-            time.sleep(0.05)
+        # (its websocket is up once the station's refreshes reach it: a click before is lost)
+        expect(other.get_by_test_id("cell")).to_contain_text("job: assembly", timeout=30_000)
+        taken = int(page.get_by_test_id("presses").get_attribute("data-taken"))
+        press = "document.querySelector('[data-testid=pedal]').click()"
+        other.evaluate(press)
+        page.evaluate(press)  # at once, before the page has seen the step change
+        at("done")
+        time.sleep(0.5)  # a press that counted would show by now
+        assert int(page.get_by_test_id("presses").get_attribute("data-taken")) == taken + 1
         other.close()
         at("done")
         shot("8-done")

@@ -27,7 +27,8 @@ class SharedPedal(StepSignal):
     clock : Clock
         Stamps the panel's presses.
     on_press : callable, optional
-        Told of every press taken, with its time and source (``"pedal"`` or ``"panel"``).
+        Told of every press that counts, with its time and source: a panel press when it is
+        accepted (``"panel"``), a press of the cell's pedal when it is taken (``"pedal"``).
     """
 
     def __init__(
@@ -69,7 +70,10 @@ class SharedPedal(StepSignal):
             if self._pressed_in == step:
                 return "the pedal was pressed already for this step"
             self._pressed_in = step
-            self._presses.append(StepEvent(self.clock.now()))
+            event = StepEvent(self.clock.now())
+            self._presses.append(event)
+        if self.on_press is not None:
+            self.on_press(event.time, "panel")
         return None
 
     def connect(self) -> None:
@@ -89,8 +93,7 @@ class SharedPedal(StepSignal):
                     self._pressed_in = self._step
                 return self._taken(event, "pedal")
         with self._lock:
-            event = self._presses.popleft() if self._presses else None
-        return None if event is None else self._taken(event, "panel")
+            return self._presses.popleft() if self._presses else None
 
     def wait(self, timeout: float) -> StepEvent | None:
         """Wait up to `timeout` [s] for a press from either (on the cell's pedal in slices

@@ -95,7 +95,8 @@ class RunRow:
 @dataclass(frozen=True)
 class StationView:
     """The station's state at one moment, for a front end to draw (`entered`: the steps the
-    last session went through, in order, however briefly). Times are station times
+    last session went through, in order, however briefly; `pedal_presses`: the last 20 presses
+    taken, of `presses_taken` in all). Times are station times
     [s] (wall seconds since the station started); paths and poses base frame [m]; messages
     numbered in the order they were said (the last 50)."""
 
@@ -110,6 +111,7 @@ class StationView:
     stop: str | None
     safety_stops: tuple[tuple[float, str], ...]
     pedal_presses: tuple[tuple[float, str], ...]
+    presses_taken: int
     messages: tuple[tuple[int, str], ...]
     frame_number: int
     image: NDArray | None
@@ -148,6 +150,7 @@ class _State:
     failure: str | None = None
     safety_stops: list[tuple[float, str]] = field(default_factory=list)
     pedal_presses: deque = field(default_factory=lambda: deque(maxlen=20))
+    presses_taken: int = 0
     messages: deque = field(default_factory=lambda: deque(maxlen=50))
     frame_number: int = 0
     image: NDArray | None = None
@@ -251,6 +254,7 @@ class Station:
                 stop=self.stop_latch.reason,
                 safety_stops=tuple(s.safety_stops),
                 pedal_presses=tuple(s.pedal_presses),
+                presses_taken=s.presses_taken,
                 messages=tuple(s.messages),
                 frame_number=s.frame_number,
                 image=s.image,
@@ -628,6 +632,7 @@ class Station:
     def _on_press(self, time_: float, source: str) -> None:
         with self._lock:
             self._state.pedal_presses.append((self.now(), source))
+            self._state.presses_taken += 1
 
     def _fail(self, message: str) -> None:
         with self._lock:

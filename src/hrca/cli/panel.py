@@ -313,6 +313,7 @@ def build_panel(station: Station) -> Callable[[], None]:
             banner.set_visibility(bool(danger))
             pedal.props(f"step={v.step_number}")
             pedal.set_enabled(v.waits_for_pedal)
+            presses.props(f'data-taken="{v.presses_taken}"')
             presses.text = "presses: " + ", ".join(
                 f"{source} at {t:.1f} s" for t, source in v.pedal_presses[-4:]
             )
