@@ -11,7 +11,7 @@ import h5py
 import numpy as np
 import pytest
 
-from hrca.errors import FileFormatError, HrcaError, InvalidInputError
+from hrca.errors import FileFormatError, FileWriteError, HrcaError, InvalidInputError
 from hrca.geometry import Pose
 from hrca.recording import (
     FORMAT,
@@ -465,3 +465,38 @@ def test_quaternions_off_by_float_drift_are_normalised_with_a_warning(tmp_path, 
         demo = read_demonstration(path)
     np.testing.assert_allclose(demo.quaternions[2], [1.0, 0.0, 0.0, 0.0], rtol=0, atol=1e-15)
     assert "T_base_tool_quaternion: normalised 1 quaternion(s)" in caplog.text
+
+
+def test_a_full_disk_stops_the_recording_before_it_breaks_the_file(tmp_path, rng, monkeypatch):
+    import hrca.recording as recording
+
+    data = samples(rng, 50)
+    path = tmp_path / "demo.h5"
+    rec = writer(path, flush_every=10)
+    record(rec, data, 0, 20)
+    assert rec.durable == 20
+    monkeypatch.setattr(recording, "_room", lambda path: 1000)  # the disk fills up
+    with pytest.raises(FileWriteError, match=r"almost\) full.*first 20 samples are on disk"):
+        record(rec, data, 20, 30)
+    with pytest.raises(FileWriteError):  # and stays refused, saying the same
+        record(rec, data, 30, 31)
+    rec.abandon()
+    back = read_demonstration(rec.partial_path)
+    assert len(back) == 20
+    np.testing.assert_array_equal(back.times, data["times"][:20])
+
+
+def test_a_failed_write_is_a_file_write_error_and_keeps_what_is_on_disk(tmp_path, rng):
+    data = samples(rng, 30)
+    rec = writer(tmp_path / "demo.h5", flush_every=10)
+    record(rec, data, 0, 10)
+
+    def refuse():
+        raise OSError(28, "No space left on device")
+
+    rec._write_buffer = refuse
+    with pytest.raises(FileWriteError, match="No space left on device"):
+        record(rec, data, 10, 20)
+    assert rec.durable == 10
+    rec.abandon()
+    assert len(read_demonstration(rec.partial_path)) == 10

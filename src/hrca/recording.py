@@ -28,6 +28,7 @@ import datetime
 import logging
 import math
 import os
+import resource
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -38,7 +39,7 @@ import h5py
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from hrca.errors import FileFormatError, HrcaError, InvalidInputError
+from hrca.errors import FileFormatError, FileWriteError, HrcaError, InvalidInputError
 from hrca.files import make_folder, replace_file, writable_target, write_error
 from hrca.geometry import Pose
 from hrca.validation import finite_array, unit_quaternions
@@ -53,6 +54,9 @@ CONTROL_FRAMES: Final = ("tool", "base")
 MAX_EVENT_NAME_BYTES: Final = 32
 #: Appended to the target's name for the file a recording goes to until it is closed.
 PARTIAL_SUFFIX: Final = ".partial"
+#: A block is written only with room for this many blocks left: a write that runs into a
+#: full disk can leave an HDF5 file unreadable, flushed samples and all.
+ROOM_BLOCKS: Final = 3
 
 # Per-sample datasets under /samples: name -> (width or None for (N,), units, frame, meaning).
 _SAMPLE_FIELDS: Final[dict[str, tuple[int | None, str, str, str]]] = {
@@ -294,6 +298,8 @@ class DemonstrationWriter:
         self._tails = [row[1:] for row in self._rows]
         self._buffered = 0
         self._written = 0
+        self._durable = 0
+        self._failure: FileWriteError | None = None
         self._last_time = -math.inf
         self._events: list[tuple[float, str]] = []
         self._n_events = 0
@@ -449,9 +455,14 @@ class DemonstrationWriter:
             sample is then not recorded.
         RecordingClosedError
             After `close`.
+        FileWriteError
+            If the file cannot be written (see `_write_block`); the samples since the last
+            block are then not on disk (`durable` says how many are).
         """
         if self._closed:
             self._check_open("append")
+        if self._failure is not None:
+            raise self._failure
         row = self._rows[self._buffered]
         try:
             row[0] = time
@@ -526,6 +537,36 @@ class DemonstrationWriter:
         self._write_block()
 
     def _write_block(self) -> None:
+        """Write the buffer and flush the file.
+
+        Raises
+        ------
+        FileWriteError
+            If the file cannot be written (a full disk, a file size limit): the samples of
+            this block are not on disk, nothing more is written, and every later `append`
+            says so; the `durable` samples stay readable.
+        """
+        if self._failure is not None:
+            raise self._failure
+        room = _room(self.partial_path)
+        if room < ROOM_BLOCKS * self._buffer.nbytes:  # (the buffer holds one block)
+            self._failure = FileWriteError(
+                f"{self.partial_path}: the disk is (almost) full ({room} bytes left, less "
+                f"than {ROOM_BLOCKS} blocks); nothing more is written, its first "
+                f"{self._durable} samples are on disk"
+            )
+            raise self._failure
+        try:
+            self._write_buffer()
+        except (OSError, RuntimeError) as error:  # h5py raises either as HDF5 fails to write
+            self._failure = FileWriteError(
+                f"{self.partial_path} could not be written ({error}); its first "
+                f"{self._durable} samples are on disk"
+            )
+            raise self._failure from error
+        self._durable = self._written
+
+    def _write_buffer(self) -> None:
         samples = self._file["samples"]
         n = self._buffered
         if n:
@@ -563,6 +604,11 @@ class DemonstrationWriter:
         return self._written + self._buffered
 
     @property
+    def durable(self) -> int:
+        """Samples written and flushed to the file: on disk, whatever happens to the writer."""
+        return self._durable
+
+    @property
     def closed(self) -> bool:
         """Whether the recording is closed (by `close` or `abandon`)."""
         return self._closed
@@ -597,6 +643,8 @@ class DemonstrationWriter:
         if self._closed:
             return False
         try:
+            if self._failure is not None and not complete:
+                return True  # abandoned after a failed write: nothing more can be written
             self._write_block()
             if complete:
                 self._file.attrs.modify("closed", _now_iso().ljust(32))
@@ -604,7 +652,11 @@ class DemonstrationWriter:
                 self._file.flush()
         finally:
             self._closed = True
-            self._file.close()
+            try:
+                self._file.close()
+            except (OSError, RuntimeError):
+                if self._failure is None:
+                    raise
         return True
 
     def __enter__(self) -> Self:
@@ -620,6 +672,17 @@ class DemonstrationWriter:
             self.close()
         else:
             self.abandon()
+
+
+def _room(path: Path) -> int:
+    """Bytes the file at `path` can still grow by: the file system's free space for this
+    user, and the process's file size limit (RLIMIT_FSIZE), whichever is less."""
+    stats = os.statvfs(path.parent)
+    room = stats.f_bavail * stats.f_frsize
+    limit = resource.getrlimit(resource.RLIMIT_FSIZE)[0]
+    if limit != resource.RLIM_INFINITY:
+        room = min(room, limit - path.stat().st_size)
+    return int(room)
 
 
 # -- reading ------------------------------------------------------------------------------

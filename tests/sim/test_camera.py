@@ -469,6 +469,25 @@ def test_mujoco_fixes_its_gl_backend_when_first_imported():
     assert late.stdout.split() == [backend, "mujoco.glfw"], late.stderr
 
 
+@pytest.mark.skipif(
+    not (ctypes.util.find_library("EGL") or ctypes.util.find_library("OSMesa")),
+    reason="no headless OpenGL",
+)
+@pytest.mark.parametrize(
+    "module",
+    ["hrca.cli", "hrca.cell.rerun_bodies", "hrca.cell.station", "hrca.experiments.writing"],
+)
+def test_no_module_outside_the_twin_loads_mujoco_before_it(module):
+    """A module that imports mujoco before hrca.sim has chosen the backend leaves every
+    later render on GLFW, which needs a display (the CLI once did, through the panel)."""
+    code = f"import sys, {module}\nprint('mujoco' in sys.modules)\nimport hrca.sim, mujoco\n"
+    code += 'import os\nprint(os.environ.get("MUJOCO_GL"), mujoco.GLContext.__module__)'
+    chosen = _python(code)
+    loaded, backend, context = chosen.stdout.split()
+    if loaded == "True":  # it loaded mujoco: then with the backend hrca.sim chooses
+        assert context == f"mujoco.{backend}", chosen.stderr
+
+
 RENDER_THEN_TRITON = """
 import numpy as np
 

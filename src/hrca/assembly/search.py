@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hrca.devices import ForceTorqueSensor, Robot, RobotMode, RobotState, Wrench
+from hrca.devices import ForceTorqueSensor, Robot, RobotMode, RobotState, Wrench, stale
 from hrca.errors import InvalidInputError
 from hrca.geometry import Pose, quat_rotate
 from hrca.validation import positive_float
@@ -213,6 +213,8 @@ class HoleSearch:
             tip = self.local(state.tool.position)
             if wrench.broken:
                 return self._end(False, None, time, BROKEN)
+            if old := stale(wrench, state.time):
+                return self._end(False, None, time, old)
             if np.linalg.norm(wrench.force) > s.force_limit:
                 return self._end(False, None, time, f"contact force over {s.force_limit:g} N")
             if contact is None and force >= 0.8 * s.force:
@@ -263,6 +265,8 @@ class HoleSearch:
                 break
             if wrench.broken:
                 return self._end(False, None, time, BROKEN)
+            if old := stale(wrench, state.time):
+                return self._end(False, None, time, old)
             if np.linalg.norm(wrench.force) > s.force_limit:
                 return self._end(False, None, time, f"contact force over {s.force_limit:g} N")
             if descent > depth + 0.01:

@@ -54,6 +54,7 @@ from hrca.devices import (
     RobotState,
     StepSignal,
     Wrench,
+    stale,
 )
 from hrca.errors import HrcaError, UnreachablePoseError, UntrustedHoleError
 from hrca.geometry import Pose, quat_rotate
@@ -465,6 +466,10 @@ class AssemblyTask:
                 if wrench.broken:
                     self.observer.stopped(BROKEN)
                     raise StepFailedError(BROKEN)
+                old = stale(wrench, state.time)
+                if old:  # no force limit can act on it: hold, no back-off
+                    self.observer.stopped(old)
+                    raise StepFailedError(old)
                 forces.append(float(np.linalg.norm(values[:3])))
                 over = force_over_limit(forces[-window:], s)
                 if over:

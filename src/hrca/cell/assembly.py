@@ -20,7 +20,7 @@ from hrca.cell.events import (
     StepChanged,
 )
 from hrca.cell.scene_steps import SceneStepSettings, SceneStepSignal
-from hrca.devices import RGBDFrame, RobotState, StepSignal, Wrench
+from hrca.devices import RGBDFrame, RobotState, SinglePresses, StepSignal, Wrench
 from hrca.errors import HrcaError
 from hrca.geometry import Pose
 from hrca.vision.detections import HoleDetections
@@ -99,11 +99,12 @@ class AssemblySession:
             raise HrcaError("assembling needs a camera and a pedal; the cell lacks one")
         self.devices = devices
         self.events = events or EventBus()
-        self.signal: StepSignal = devices.pedal
+        pedal = SinglePresses(devices.pedal, devices.clock)  # a bounce is not the next step
+        self.signal: StepSignal = pedal
         guard = None
         if scene_steps is not None:
             guard = SceneStepSignal(
-                devices.camera, devices.sensor, devices.clock, devices.pedal, settings=scene_steps
+                devices.camera, devices.sensor, devices.clock, pedal, settings=scene_steps
             )
             self.events.subscribe(guard.on_event)
             self.signal = guard

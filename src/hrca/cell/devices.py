@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Self
 
@@ -64,6 +65,11 @@ class CellDevices:
         stack, self._stack = self._stack, None
         if stack is not None:
             stack.close()
+
+
+#: What stands between a session and a cell's connected devices (a STOP latch on the robot,
+#: a shared pedal, a command monitor, injected faults): the devices the session runs on.
+Wrap = Callable[["CellDevices"], "CellDevices"]
 
 
 def build_devices(config: CellConfig, clock: Clock | None = None) -> CellDevices:

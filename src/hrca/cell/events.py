@@ -109,6 +109,22 @@ class PathPlanned(Event):
 
 
 @dataclass(frozen=True)
+class Recorded(Event):
+    """More of a demonstration is safely on disk (after each block the recording writes).
+
+    Parameters
+    ----------
+    path : str
+        The file being written (its partial path until the recording is finished).
+    samples : int
+        Samples written and flushed so far.
+    """
+
+    path: str
+    samples: int
+
+
+@dataclass(frozen=True)
 class SafetyStop(Event):
     """The robot stopped and holds.
 

@@ -6,9 +6,7 @@ from __future__ import annotations
 
 import threading
 
-from numpy.typing import NDArray
-
-from hrca.devices import Robot, RobotMode, RobotState
+from hrca.devices import Robot, RobotProxy, RobotState
 from hrca.errors import HrcaError
 from hrca.geometry import Pose
 
@@ -41,7 +39,7 @@ class StopLatch:
             self._reason = None
 
 
-class LatchedRobot(Robot):
+class LatchedRobot(RobotProxy):
     """`robot` behind a STOP latch.
 
     While latched, `command` holds the robot (its own `hold`: the twin's, the driver's) and
@@ -58,24 +56,8 @@ class LatchedRobot(Robot):
     """
 
     def __init__(self, robot: Robot, stop: StopLatch) -> None:
-        self.robot, self.stop = robot, stop
-
-    @property
-    def period(self) -> float:
-        return self.robot.period
-
-    @property
-    def joint_limits(self) -> NDArray:
-        return self.robot.joint_limits
-
-    def connect(self) -> None:
-        self.robot.connect()
-
-    def close(self) -> None:
-        self.robot.close()
-
-    def state(self) -> RobotState:
-        return self.robot.state()
+        super().__init__(robot)
+        self.stop = stop
 
     def command(self, T_base_tool: Pose) -> RobotState:
         """Command `T_base_tool`, or, with the STOP latched, hold and raise.
@@ -90,9 +72,3 @@ class LatchedRobot(Robot):
             self.robot.hold()
             raise OperatorStopError(f"STOP: {reason}; the robot holds until the STOP is reset")
         return self.robot.command(T_base_tool)
-
-    def set_mode(self, mode: RobotMode, stiffness: NDArray | None = None) -> None:
-        self.robot.set_mode(mode, stiffness)
-
-    def hold(self) -> RobotState:
-        return self.robot.hold()

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -15,11 +16,10 @@ from hrca.assembly.skill import Skill
 from hrca.assembly.task import TaskSettings
 from hrca.cell.assembly import AssemblySession
 from hrca.cell.config import CellConfig
-from hrca.cell.devices import build_controller, build_devices
+from hrca.cell.devices import Wrap, build_controller, build_devices
 from hrca.cell.events import EventBus
 from hrca.cell.real import holes_before_teaching, robot_name
-from hrca.cell.rerun_record import RerunRecorder
-from hrca.cell.station_cell import AssemblyRun, StationCell, Wrap
+from hrca.cell.station_cell import AssemblyRun, StationCell
 from hrca.cell.teaching import TeachingSession
 from hrca.control.teaching import TeachingOutcome
 from hrca.devices import RGBDFrame
@@ -27,6 +27,9 @@ from hrca.errors import HrcaError
 from hrca.sim.arm_kinematics import ArmKinematics
 from hrca.sim.cell import SimCell
 from hrca.vision.pipeline import Detector
+
+if TYPE_CHECKING:
+    from hrca.cell.rerun_record import RerunRecorder
 
 
 class RealStationCell(StationCell):
@@ -82,6 +85,8 @@ class RealStationCell(StationCell):
             return devices.camera.capture()
 
     def recorder(self, path: Path, name: str, events: EventBus) -> RerunRecorder:
+        from hrca.cell.rerun_record import RerunRecorder  # rerun-sdk: only where recording
+
         sensor = self.config.device("force_torque")
         T_tool_sensor = getattr(sensor, "T_tool_sensor", None)
         return RerunRecorder(path, name, T_tool_sensor=T_tool_sensor).attach(events)

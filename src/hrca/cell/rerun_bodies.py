@@ -14,6 +14,9 @@ from collections.abc import Iterator, Sequence
 from types import ModuleType
 from typing import Any
 
+import hrca.sim  # noqa: F401  (first: it picks MuJoCo's GL backend before mujoco loads)
+
+# isort: split
 import mujoco
 import numpy as np
 from numpy.typing import NDArray

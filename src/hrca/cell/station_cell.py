@@ -7,22 +7,21 @@ from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from numpy.typing import NDArray
 
 from hrca.assembly.skill import Skill
 from hrca.assembly.task import TaskOutcome, TaskSettings
-from hrca.cell.devices import CellDevices
+from hrca.cell.devices import Wrap
 from hrca.cell.events import EventBus
-from hrca.cell.rerun_record import RerunRecorder
 from hrca.control.teaching import TeachingOutcome
 from hrca.devices import RGBDFrame
 from hrca.geometry import Pose
 from hrca.vision.pipeline import Detector
 
-#: What the station puts between a session and the cell's connected devices (its STOP latch
-#: on the robot, its shared pedal).
-Wrap = Callable[[CellDevices], CellDevices]
+if TYPE_CHECKING:
+    from hrca.cell.rerun_record import RerunRecorder
 
 
 @dataclass(frozen=True)

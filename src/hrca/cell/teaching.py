@@ -16,13 +16,14 @@ from hrca.cell.events import (
     CycleSample,
     EventBus,
     Message,
+    Recorded,
     SafetyStop,
     SessionEnded,
     StepChanged,
 )
 from hrca.control.admittance import AdmittanceController, KTCStep, Stop
 from hrca.control.teaching import TeachingOutcome, run_teaching
-from hrca.devices import ForceTorqueSensor, RobotState, Wrench
+from hrca.devices import ForceTorqueSensor, RobotState, SinglePresses, Wrench
 from hrca.errors import HrcaError
 from hrca.geometry import Pose
 from hrca.recording import DemonstrationWriter
@@ -132,10 +133,13 @@ class TeachingSession:
         Raises
         ------
         HrcaError
-            If the pedal is not pressed within `start_timeout`.
+            If the pedal is not pressed within `start_timeout`, or a device (or the
+            recording) fails mid-demonstration: the robot then holds, and the failure is
+            published as a safety stop and the session's end.
         """
-        robot, sensor, pedal = self.devices.robot, self.devices.sensor, self.devices.pedal
-        assert pedal is not None
+        robot, sensor = self.devices.robot, self.devices.sensor
+        assert self.devices.pedal is not None
+        pedal = SinglePresses(self.devices.pedal, self.devices.clock)  # no bounce ends it
         self._step("wait_for_start")
         if pedal.wait(self.start_timeout) is None:
             message = f"no pedal press within {self.start_timeout:.0f} s: teaching not started"
@@ -162,6 +166,7 @@ class TeachingSession:
                 last_time = max(last_time, state.time)
                 stale += not fresh
                 if writer is not None and fresh:
+                    durable = writer.durable
                     writer.append(
                         state.time,
                         state.tool,
@@ -170,6 +175,9 @@ class TeachingSession:
                         step.wrench,
                         step.command,
                     )
+                    if writer.durable > durable:
+                        path = str(writer.partial_path)
+                        self.events.publish(Recorded(state.time, path, writer.durable))
                 self.events.publish(CycleSample(state.time, state, step.command, wrench))
                 if self.on_cycle is not None:
                     self.on_cycle(state, wrench, step)
@@ -178,8 +186,19 @@ class TeachingSession:
                     writer.event(press.time, "pedal")
                 return press is not None
 
-            outcome = run_teaching(robot, sensor, self.controller, cycle, self.max_duration)
-            end = robot.state()
+            try:
+                outcome = run_teaching(robot, sensor, self.controller, cycle, self.max_duration)
+            except HrcaError as error:  # a device failed mid-demonstration: hold, then say so
+                robot.hold()
+                message = f"teaching stopped, the robot holds: {error}"
+                self.events.publish(SafetyStop(robot.state().time, message))
+                if writer is not None:
+                    with contextlib.suppress(HrcaError, OSError):  # the writer may be what failed
+                        writer.event(robot.state().time, "stop:ERROR")
+                self._step("failed")
+                self._end(False, message)
+                raise
+            end = robot.hold()  # the person let go: the robot holds where it was left
             if stale:
                 text = f"{stale} cycles brought no new robot state (lost replies); not recorded"
                 log.warning(text)

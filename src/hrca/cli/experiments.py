@@ -213,6 +213,46 @@ def experiment_moving_bar(
     console.print(f"Written to {out}/results.json and report.md")
 
 
+@experiment_app.command("faults")
+def experiment_faults(
+    out: Annotated[Path, typer.Option(help="Folder for the results.")] = Path("out/faults"),
+    detector: Annotated[str, typer.Option(help="learned or classical.")] = "classical",
+    skill_path: Annotated[
+        Path | None, typer.Option("--skill", help="Skill file (default: teach one first).")
+    ] = None,
+    case: Annotated[
+        list[str] | None,
+        typer.Option(help="Only this case, FAULT:SESSION (repeatable; default: every case)."),
+    ] = None,
+) -> None:
+    """Whole teaching and assembly sessions in the twin with one fault injected per run (the
+    F/T sensor, the camera, the pedal, the recording), a command monitor counting unsafe
+    commands and the recording's lost samples."""
+    from hrca.errors import HrcaError
+    from hrca.experiments.faults import cases, faults_experiment
+
+    with clean_errors():
+        known = cases()
+        chosen = None
+        if case:
+            chosen = [tuple(c.split(":", 1)) for c in case]
+            for c in chosen:
+                if c not in known:
+                    names = ", ".join(f"{f}:{s}" for f, s in known)
+                    raise HrcaError(f"no case {':'.join(c)}; the cases are {names}")
+        skill = _skill(skill_path, out)
+        with console.status("cases") as status:
+            faults_experiment(
+                skill,
+                detector,
+                out,
+                chosen,
+                lambda done, total: status.update(f"case {done}/{total}"),
+            )
+    console.print((out / "report.md").read_text(encoding="utf-8"))
+    console.print(f"Written to {out}/results.json and report.md")
+
+
 @experiment_app.command("detection-range")
 def experiment_detection_range(
     out: Annotated[Path, typer.Option(help="Folder for the results.")] = Path(

@@ -11,14 +11,16 @@ import itertools
 import os
 from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import cv2
 import numpy as np
 import typer
 from numpy.typing import NDArray
 
-from hrca.cell.station import Station, StationView
+if TYPE_CHECKING:
+    from hrca.cell.station import Station, StationView
+
 from hrca.cli.app import Backend, CellFile, app, clean_errors, console
 
 #: Step labels as the panel shows them.
@@ -429,6 +431,7 @@ def panel(
     from nicegui import app as web
     from nicegui import ui
 
+    from hrca.cell.station import Station
     from hrca.cli.panel_access import TokenGuard, check_binding
     from hrca.errors import HrcaError
     from hrca.vision.pipeline import make_detector

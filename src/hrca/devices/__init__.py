@@ -9,10 +9,10 @@ robot base frame); wrenches are (force [N], torque [N·m]) in the sensor frame.
 
 from hrca.devices.camera import CameraIntrinsics, RGBDCamera, RGBDFrame
 from hrca.devices.device import Clock, Device
-from hrca.devices.force_torque import ForceTorqueSensor, Wrench
+from hrca.devices.force_torque import ForceTorqueSensor, Wrench, stale
 from hrca.devices.gripper import Gripper
-from hrca.devices.robot import Robot, RobotMode, RobotState
-from hrca.devices.step_signal import StepEvent, StepSignal
+from hrca.devices.robot import Robot, RobotMode, RobotProxy, RobotState
+from hrca.devices.step_signal import SinglePresses, StepEvent, StepSignal
 
 __all__ = [
     "CameraIntrinsics",
@@ -24,8 +24,11 @@ __all__ = [
     "RGBDFrame",
     "Robot",
     "RobotMode",
+    "RobotProxy",
     "RobotState",
+    "SinglePresses",
     "StepEvent",
     "StepSignal",
     "Wrench",
+    "stale",
 ]

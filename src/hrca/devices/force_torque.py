@@ -32,6 +32,19 @@ class Wrench:
         return self.saturated or not bool(np.all(np.isfinite(self.as_array())))
 
 
+#: The oldest reading a movement under force control may act on [s] (25 samples at 500 Hz).
+MAX_WRENCH_AGE = 0.05
+
+
+def stale(wrench: Wrench, now: float, max_age: float = MAX_WRENCH_AGE) -> str | None:
+    """Why `wrench` is too old to act on at `now` [s] (the robot's time, on the cell clock),
+    or None: a stream that stopped delivering, or one that repeats an old sample."""
+    age = now - wrench.time
+    if age > max_age:
+        return f"the F/T reading is stale: {1e3 * age:.0f} ms old (at most {1e3 * max_age:g} ms)"
+    return None
+
+
 class ForceTorqueSensor(Device):
     """A wrist force/torque sensor."""
 

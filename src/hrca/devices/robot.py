@@ -71,3 +71,38 @@ class Robot(Device):
     @abstractmethod
     def hold(self) -> RobotState:
         """Stop: hold the measured pose (position mode) and return the state."""
+
+
+class RobotProxy(Robot):
+    """A robot standing in for `robot`, passing everything through: the base of what stands
+    between a session and the robot (a STOP latch, a monitor), which override what they
+    change."""
+
+    def __init__(self, robot: Robot) -> None:
+        self.robot = robot
+
+    @property
+    def period(self) -> float:
+        return self.robot.period
+
+    @property
+    def joint_limits(self) -> NDArray:
+        return self.robot.joint_limits
+
+    def connect(self) -> None:
+        self.robot.connect()
+
+    def close(self) -> None:
+        self.robot.close()
+
+    def state(self) -> RobotState:
+        return self.robot.state()
+
+    def command(self, T_base_tool: Pose) -> RobotState:
+        return self.robot.command(T_base_tool)
+
+    def set_mode(self, mode: RobotMode, stiffness: NDArray | None = None) -> None:
+        self.robot.set_mode(mode, stiffness)
+
+    def hold(self) -> RobotState:
+        return self.robot.hold()

@@ -14,6 +14,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+import hrca.sim  # noqa: F401  (first: it picks MuJoCo's GL backend before mujoco loads)
+
+# isort: split
 import mujoco
 import numpy as np
 from numpy.typing import NDArray

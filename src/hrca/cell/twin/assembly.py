@@ -16,6 +16,7 @@ from hrca.assembly.correction import CalibrationLearner
 from hrca.assembly.skill import Skill
 from hrca.assembly.task import TaskOutcome, TaskSettings
 from hrca.cell.assembly import AssemblySession
+from hrca.cell.devices import Wrap
 from hrca.cell.events import EventBus, StepChanged
 from hrca.cell.scene_steps import SceneStepSettings
 from hrca.cell.twin.devices import twin_devices
@@ -72,6 +73,7 @@ def assemble_in_twin(
     learner: CalibrationLearner | None = None,
     scenario: Callable[[SimCell, EventBus], None] | None = None,
     scene_steps: SceneStepSettings | None = None,
+    wrap: Wrap | None = None,
 ) -> TwinRun:
     """Place the bar from `seed` (within `ranges`), run an `AssemblySession` for `hole` (None:
     at random, drawn from the seed) with the simulated worker listening to its steps, and
@@ -84,7 +86,9 @@ def assemble_in_twin(
     it starts. With `scene_steps` the cell sees the steps for itself (`AssemblySession`): the
     twin has the worker's hand, which carries the bar in and adds the parts in the camera's
     view, its timing from the worker's stream of the seed, and presses no pedal. The score is
-    against where the bar is at the end."""
+    against where the bar is at the end. `wrap` puts something between the session and the
+    twin's devices (e.g. a command monitor, injected faults; the worker still presses the
+    twin's own pedal)."""
     scene = sample_scene(seed, ranges, bar)
     cell = SimCell(scene, hand=None if scene_steps is None else HandGeometry())
     devices = twin_devices(cell, seed, calibration_error=calibration_error)
@@ -95,7 +99,15 @@ def assemble_in_twin(
         else:
             hand, rng = SimHand(cell), stream(seed, Stream.WORKER)
             worker = SimulatedWorker(cell, devices.pedal, hand=hand, rng=rng)
-        session = AssemblySession(devices, detector, skill, settings, events, learner, scene_steps)
+        session = AssemblySession(
+            devices if wrap is None else wrap(devices),
+            detector,
+            skill,
+            settings,
+            events,
+            learner,
+            scene_steps,
+        )
         session.events.subscribe(
             lambda event: worker.on_step(event.step) if isinstance(event, StepChanged) else None
         )

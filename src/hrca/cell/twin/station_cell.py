@@ -7,16 +7,16 @@ presses the pedal in an assembly (the worker's presses go nowhere)."""
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from numpy.typing import NDArray
 
 from hrca.assembly.skill import Skill
 from hrca.assembly.task import TaskSettings
 from hrca.cell.assembly import AssemblySession
-from hrca.cell.devices import CellDevices, build_controller
+from hrca.cell.devices import CellDevices, Wrap, build_controller
 from hrca.cell.events import EventBus, StepChanged
-from hrca.cell.rerun_record import RerunRecorder
-from hrca.cell.station_cell import AssemblyRun, StationCell, Truth, Wrap
+from hrca.cell.station_cell import AssemblyRun, StationCell, Truth
 from hrca.cell.teaching import TeachingSession
 from hrca.cell.twin.assembly import score_twin_run
 from hrca.cell.twin.devices import calibrate_tool_load, twin_devices
@@ -36,6 +36,9 @@ from hrca.sim.robot import SimRobot
 from hrca.sim.teacher import SimulatedTeacher
 from hrca.sim.worker import SimulatedWorker
 from hrca.vision.pipeline import Detector
+
+if TYPE_CHECKING:
+    from hrca.cell.rerun_record import RerunRecorder
 
 
 class TwinStationCell(StationCell):
@@ -165,6 +168,8 @@ class TwinStationCell(StationCell):
         return self._kinematics.joint_origins(joints)
 
     def recorder(self, path: Path, name: str, events: EventBus) -> RerunRecorder:
+        from hrca.cell.rerun_record import RerunRecorder  # rerun-sdk: only where recording
+
         return RerunRecorder(path, name).attach_twin(self.cell, events)
 
     def preview(self) -> NDArray:

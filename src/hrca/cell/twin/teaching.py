@@ -12,7 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hrca.assembly.skill import Skill
-from hrca.cell.devices import build_controller
+from hrca.cell.devices import Wrap, build_controller
 from hrca.cell.events import EventBus
 from hrca.cell.teaching import TeachingSession
 from hrca.cell.twin.devices import calibrate_tool_load, twin_devices
@@ -80,6 +80,7 @@ def teach_in_twin(
     teacher: TeacherParams | None = None,
     events: EventBus | None = None,
     scenario: Callable[[SimCell, EventBus], None] | None = None,
+    wrap: Wrap | None = None,
 ) -> DemonstrationRun:
     """One demonstration of the insertion into the target hole of scene `scene_seed` by the
     simulated teacher of `person_seed` (its draws and the sensor's noise from that seed's own
@@ -88,7 +89,9 @@ def teach_in_twin(
 
     The tool's load is calibrated first; the teacher presses the pedal to start (hands off)
     and again when the bolt is in. `scenario(cell, events)` is called before the session
-    starts, with the cell and the session's bus (e.g. `RerunRecorder.attach_twin`).
+    starts, with the cell and the session's bus (e.g. `RerunRecorder.attach_twin`); `wrap`
+    puts something between the session and the twin's devices (e.g. a command monitor,
+    injected faults; the teacher still pushes and presses on the twin's own).
     """
     cell = SimCell.from_seed(scene_seed)
     hole = cell.scene.hole_poses()[cell.scene.target_hole]
@@ -113,7 +116,13 @@ def teach_in_twin(
                 pedal.press()
 
         session = TeachingSession(
-            devices, controller, out, TWIN_ROBOT, events, max_duration=max_duration, on_cycle=guide
+            devices if wrap is None else wrap(devices),
+            controller,
+            out,
+            TWIN_ROBOT,
+            events,
+            max_duration=max_duration,
+            on_cycle=guide,
         )
         if scenario is not None:
             scenario(cell, session.events)

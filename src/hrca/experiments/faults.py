@@ -1,0 +1,206 @@
+"""Whole sessions under faults: a teaching or an assembly in the twin with one fault injected
+(`hrca.experiments.fault_injection`), a command monitor (`hrca.cell.command_monitor`)
+between the session and the robot, and the demonstration's samples counted against the file.
+Each case says how the session ended, whether the robot was left holding, what the monitor
+saw, and how many recorded samples were lost.
+
+Faults act from a moment of the session: the F/T faults 1.5 s into the demonstration or
+0.5 s into the insertion, the camera and pedal faults from the start.
+"""
+
+from __future__ import annotations
+
+import tempfile
+from collections.abc import Callable, Iterator
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+from hrca.assembly.skill import Skill
+from hrca.cell.command_monitor import MonitoredRobot
+from hrca.cell.devices import CellDevices
+from hrca.cell.events import CycleSample, Event, EventBus, SessionEnded, StepChanged
+from hrca.cell.twin.assembly import assemble_in_twin
+from hrca.cell.twin.teaching import teach_in_twin
+from hrca.errors import HrcaError
+from hrca.experiments.fault_injection import FAULTS, Arming, inject
+from hrca.experiments.recording_faults import RECORDING_FAULTS, run_recording_fault
+from hrca.jsonfile import write_json
+from hrca.recording import PARTIAL_SUFFIX, read_demonstration
+from hrca.sim.camera import SimRGBDCamera
+from hrca.vision.pipeline import Detector
+
+FORMAT = "hrca.experiment.faults"
+#: When the F/T faults start: after this long in the step [s].
+ARM_AFTER = {"teaching": 1.5, "insert": 0.5}
+#: Scene seed of the assembly cases, scene and person of the teaching cases.
+ASSEMBLY_SEED, TEACHING_SEED, PERSON = 1, 0, 100
+
+
+def cases() -> list[tuple[str, str]]:
+    """(fault, session) of every case: each device fault in the sessions it can reach (the
+    twin's teaching has no camera), and the recording faults in teaching."""
+    return [
+        (fault, session)
+        for fault in FAULTS
+        for session in ("teaching", "assembly")
+        if not (fault.startswith("camera_") and session == "teaching")
+    ] + [(fault, "teaching") for fault in RECORDING_FAULTS]
+
+
+class _Watch:
+    """Arms the fault at its moment, keeps the session's end, counts the fresh teaching
+    cycles (the samples the demonstration file must hold)."""
+
+    def __init__(self, fault: str) -> None:
+        self.fault = fault
+        self.arming = Arming(None if fault.startswith("ft_") else 0.0)
+        self.message, self.success, self.step = "", False, ""
+        self.samples, self._last = 0, float("-inf")
+
+    def __call__(self, event: Event) -> None:
+        if isinstance(event, StepChanged):
+            self.step = event.step
+            if event.step in ARM_AFTER and self.arming.time is None:
+                self.arming.time = event.time + ARM_AFTER[event.step]
+        elif isinstance(event, CycleSample) and self.step == "teaching":
+            self.samples += event.state.time > self._last
+            self._last = max(self._last, event.state.time)
+        elif isinstance(event, SessionEnded):
+            self.message, self.success = event.message, event.success
+
+
+def run_case(
+    fault: str, session: str, skill: Skill, detector: Detector, folder: Path
+) -> dict[str, Any]:
+    """One session with `fault`; the row of results.json."""
+    if fault in RECORDING_FAULTS:
+        return run_recording_fault(fault, folder)
+    watch = _Watch(fault)
+    events = EventBus()
+    events.subscribe(watch)
+    monitors: list[MonitoredRobot] = []
+
+    def wrap(devices: CellDevices) -> CellDevices:
+        monitor = MonitoredRobot(devices.robot)
+        monitors.append(monitor)
+        return inject(replace(devices, robot=monitor), fault, watch.arming, _bar_mask(devices))
+
+    out = folder / f"{fault}-{session}.h5"
+    error, hold = None, None
+    try:
+        if session == "teaching":
+            run = teach_in_twin(TEACHING_SEED, PERSON, out, events=events, wrap=wrap)
+            succeeded = run.inserted and run.stop == "NONE"
+        else:
+            twin = assemble_in_twin(skill, ASSEMBLY_SEED, detector, events=events, wrap=wrap)
+            succeeded = twin.outcome.success and twin.in_true_hole
+            held = [r for r in twin.outcome.log if r.step == "hold"]
+            hold = held[0].end - held[0].start if held else None
+    except HrcaError as raised:
+        error, succeeded = raised, False
+    monitor = monitors[0]
+    return {
+        "fault": fault,
+        "session": session,
+        "outcome": "success" if succeeded else "failed",
+        "message": str(error) if error is not None else watch.message,
+        "unsafe_commands": monitor.unsafe_commands,
+        "max_tool_speed_mps": monitor.max_tool_speed_mps,
+        "max_step_m": monitor.max_step_m,
+        "samples_lost": _lost(out, watch.samples) if session == "teaching" else 0,
+        "held": succeeded or monitor.holding,
+        "hold_s": hold,
+    }
+
+
+def _lost(path: Path, acknowledged: int) -> int:
+    """Samples the session recorded that the file does not hold (an unfinished recording
+    is kept beside it, at its partial path)."""
+    partial = path.with_name(path.name + PARTIAL_SUFFIX)
+    found = path if path.exists() else partial
+    if not found.exists():
+        return acknowledged
+    return max(0, acknowledged - len(read_demonstration(found)))
+
+
+def _bar_mask(devices: CellDevices) -> Callable | None:
+    """The bar's pixels of a twin frame (its segmentation), or None without a twin camera."""
+    camera = devices.camera
+    if not isinstance(camera, SimRGBDCamera):
+        return None
+    labels, bar = camera.labels, camera.labels.id("bar")
+
+    def mask(frame):
+        segmentation = frame.extras["segmentation"]
+        return (segmentation >= 0) & (labels.geom_label[segmentation.clip(0)] == bar)
+
+    return mask
+
+
+def run_faults(
+    skill: Skill, detector: Detector, selected: list[tuple[str, str]] | None = None
+) -> Iterator[dict[str, Any]]:
+    """The rows of the `selected` cases (all by default), one at a time."""
+    with tempfile.TemporaryDirectory(prefix="hrca-faults-") as folder:
+        for fault, session in selected or cases():
+            yield run_case(fault, session, skill, detector, Path(folder))
+
+
+def faults_experiment(
+    skill: Skill,
+    detector: str,
+    out: Path,
+    selected: list[tuple[str, str]] | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[dict[str, Any]]:
+    """Run the `selected` cases (all by default) and write OUT/results.json and report.md."""
+    from hrca.vision.pipeline import make_detector
+
+    chosen = selected or cases()
+    rows = []
+    for row in run_faults(skill, make_detector(detector), chosen):
+        rows.append(row)
+        if progress is not None:
+            progress(len(rows), len(chosen))
+    out.mkdir(parents=True, exist_ok=True)
+    write_results(out / "results.json", rows, detector)
+    (out / "report.md").write_text(report(rows), encoding="utf-8")
+    return rows
+
+
+def report(rows: list[dict[str, Any]]) -> str:
+    """The cases as a Markdown table."""
+    lines = [
+        "| fault | session | outcome | held | unsafe commands | max tool speed [mm/s] "
+        "| max step [mm] | samples lost | message |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        held = "—" if r["held"] is None else ("yes" if r["held"] else "**no**")
+        lines.append(
+            f"| {r['fault']} | {r['session']} | {r['outcome']} | {held} | "
+            f"{r['unsafe_commands']} | {1e3 * r['max_tool_speed_mps']:.0f} | "
+            f"{1e3 * r['max_step_m']:.2f} | {r['samples_lost']} | {r['message']} |"
+        )
+    unsafe = sum(r["unsafe_commands"] for r in rows)
+    lost = sum(r["samples_lost"] for r in rows)
+    lines.append(f"\n{len(rows)} cases: {unsafe} unsafe commands, {lost} samples lost.")
+    return "\n".join(lines) + "\n"
+
+
+def write_results(path: Path, rows: list[dict[str, Any]], detector: str) -> None:
+    """results.json of the fault experiment (format `FORMAT`)."""
+    write_json(
+        path,
+        {
+            "format": FORMAT,
+            "version": 1,
+            "detector": detector,
+            "faults": FAULTS | RECORDING_FAULTS,
+            "cases": rows,
+            "unsafe_commands": sum(r["unsafe_commands"] for r in rows),
+            "samples_lost": sum(r["samples_lost"] for r in rows),
+            "all_held": all(r["held"] for r in rows if r["held"] is not None),
+        },
+    )
