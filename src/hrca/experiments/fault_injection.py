@@ -34,7 +34,7 @@ FAULTS = {
     "ft_gone": "the F/T stream stops: every read fails",
     "camera_no_frame": "the camera delivers no frame",
     "camera_no_depth": "frames without depth (all invalid)",
-    "camera_depth_holes": "depth invalid over the bar",
+    "camera_depth_holes": "depth invalid in every other 8 px square over the bar and its holes",
     "camera_moved": "the camera moved 10 mm and 1° since its calibration",
     "pedal_bounce": "every press bounces: two more presses within 20 ms",
     "pedal_twice": "every press is followed by a second one 0.3 s later",

@@ -16,6 +16,8 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from hrca.assembly.skill import Skill
 from hrca.cell.command_monitor import MonitoredRobot
 from hrca.cell.devices import CellDevices
@@ -125,15 +127,21 @@ def _lost(path: Path, acknowledged: int) -> int:
 
 
 def _bar_mask(devices: CellDevices) -> Callable | None:
-    """The bar's pixels of a twin frame (its segmentation), or None without a twin camera."""
+    """Where a twin frame loses its depth for ``camera_depth_holes``: every other 8 px square
+    over the bar and its holes (from the twin's segmentation), as a depth camera loses it on
+    a shiny part; None without a twin camera."""
     camera = devices.camera
     if not isinstance(camera, SimRGBDCamera):
         return None
-    labels, bar = camera.labels, camera.labels.id("bar")
+    labels = camera.labels
+    parts = [i for i, name in enumerate(labels.names) if name == "bar" or name.startswith("hole")]
 
     def mask(frame):
         segmentation = frame.extras["segmentation"]
-        return (segmentation >= 0) & (labels.geom_label[segmentation.clip(0)] == bar)
+        label = labels.geom_label[segmentation.clip(0)]
+        on_bar = (segmentation >= 0) & np.isin(label, parts)
+        rows, cols = np.indices(segmentation.shape)
+        return on_bar & ((rows // 8 + cols // 8) % 2 == 0)
 
     return mask
 
