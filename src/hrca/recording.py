@@ -48,7 +48,7 @@ log = logging.getLogger(__name__)
 
 FORMAT: Final = "hrca.demonstration"
 VERSION: Final = 1
-CONTROLLERS: Final = ("ktc", "native")
+CONTROLLERS: Final = ("ktc", "native", "scripted")
 CONTROL_FRAMES: Final = ("tool", "base")
 #: Largest event name, in bytes of UTF-8 (names are stored as fixed-length strings).
 MAX_EVENT_NAME_BYTES: Final = 32
@@ -216,7 +216,7 @@ class DemonstrationWriter:
         followed).
     robot : str
         The robot's name, e.g. ``"MELFA RV-5AS-D (sim)"``.
-    controller : {"ktc", "native"}
+    controller : {"ktc", "native", "scripted"}
         Which teaching controller moved the robot.
     gains : mapping of str to number or array
         The controller's gains (e.g. stiffness (6,) [N/m, N·m/rad], accommodation (6,)).

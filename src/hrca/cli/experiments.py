@@ -253,6 +253,37 @@ def experiment_faults(
     console.print(f"Written to {out}/results.json and report.md")
 
 
+@experiment_app.command("soak")
+def experiment_soak(
+    config: Annotated[Path, typer.Option(help="Cell file (the protocol twin's, or a cell's).")],
+    minutes: Annotated[float, typer.Option(min=0.05, max=600.0, help="How long [min].")] = 10.0,
+    out: Annotated[Path, typer.Option(help="Folder for soak.h5 and results.json.")] = Path(
+        "out/soak"
+    ),
+) -> None:
+    """The control loop at the controller's period against a cell file's robot and F/T
+    sensor for minutes, recording on: cycle figures, lost replies, memory, the file whole."""
+    from hrca.cell.config import load_cell_config
+    from hrca.experiments.soak import soak
+
+    with clean_errors():
+        cell = load_cell_config(config)
+        with console.status("soak") as status:
+            report = soak(
+                cell, 60.0 * minutes, out, progress=lambda t: status.update(f"soak: {t:.0f} s")
+            )
+    link, memory = report["link"] or {}, report["memory_bytes"]
+    console.print(
+        f"{report['cycles']} cycles in {minutes:g} min; send interval p50 "
+        f"{1e3 * (link.get('cycle_p50') or 0):.3f} ms, p99 {1e3 * (link.get('cycle_p99') or 0):.3f}"
+        f" ms, max {1e3 * (link.get('cycle_max') or 0):.3f} ms; missed {link.get('missed_cycles')},"
+        f" lost {link.get('lost')}, late {link.get('late')}; memory {memory[0] / 2**20:.1f} → "
+        f"{memory[-1] / 2**20:.1f} MiB; file whole: {report['file']['whole']}"
+        + (f"; stopped: {report['error']}" if report["error"] else "")
+    )
+    console.print(f"Written to {out}/results.json")
+
+
 @experiment_app.command("detection-range")
 def experiment_detection_range(
     out: Annotated[Path, typer.Option(help="Folder for the results.")] = Path(

@@ -1,0 +1,53 @@
+"""The soak's loop for a few seconds against the wire-protocol fakes: every cycle's sample
+on disk, the link's and the stream's figures and the memory reported."""
+
+import json
+
+from hrca.cell.config import load_cell_config
+from hrca.experiments.soak import FORMAT, soak
+
+
+def test_a_short_soak_records_every_cycle(tmp_path, fake_melfa, fake_netft):
+    path = tmp_path / "cell.toml"
+    path.write_text(
+        f"""version = 1
+[robot]
+host = "127.0.0.1"
+port = {fake_melfa.port}
+controller = "CR800"
+max_step_m = 0.001
+max_step_rad = 0.01
+max_lost = 50
+joint_limits_deg = [[-230, 230], [-230, 230], [-230, 230], [-230, 230], [-230, 230], [-230, 230]]
+[force_torque]
+kind = "netft"
+host = "127.0.0.1"
+port = {fake_netft.port}
+rate_hz = 500.0
+counts_per_force = 1000000.0
+counts_per_torque = 1000000.0
+force_range_n = 200.0
+torque_range_nm = 4.0
+[force_torque.T_tool_sensor]
+position_m = [0.0, 0.0, -0.145]
+[tool]
+mass_kg = 0.0
+centre_of_mass_m = [0.0, 0.0, 0.0]
+"""
+    )
+    report = soak(load_cell_config(path), 2.0, tmp_path / "soak")
+    document = json.loads((tmp_path / "soak" / "results.json").read_text())
+    assert document["format"] == FORMAT
+    assert report["error"] is None
+    assert report["cycles"] > 200  # 2 s at 3.5 ms, on a loaded machine
+    assert report["file"]["whole"], report["file"]
+    assert report["file"]["times_increasing"]
+    assert report["file"]["samples"] == report["recorded"]
+    assert report["link"]["cycles"] >= report["cycles"]
+    assert report["link"]["cycle_p50"] > 0.0
+    assert report["ft_stream"]["samples"] > 100
+    assert len(report["memory_bytes"]) >= 2
+    # The tool went round its circle: the fake was sent poses 0–4 mm from the start.
+    moves = [r["pose"][:3] for r in fake_melfa.received if r["command"] == 1]
+    xs = [m[0] for m in moves]
+    assert max(xs) - min(xs) > 1.0  # [mm]
