@@ -288,7 +288,7 @@ def test_a_teaching_session_on_the_fakes_is_recorded_for_rerun(
         cycles = sum(isinstance(e, CycleSample) for e in seen)
         if isinstance(event, CycleSample) and cycles == 30:
             fake_melfa.inject("drop", 3)  # three replies lost: the state repeats
-        if isinstance(event, CycleSample) and cycles == 100:
+        if isinstance(event, CycleSample) and cycles == 200:  # 0.7 s: not a double press
             pedal.press()
 
     events.subscribe(push_then_stop)
@@ -305,13 +305,13 @@ def test_a_teaching_session_on_the_fakes_is_recorded_for_rerun(
         return sum(c.num_rows for c in chunks.get("/" + entity, []) if not c.is_static)
 
     times = [e.time for e in seen if isinstance(e, CycleSample)]
-    assert rows(layout.FORCE) == len(times) >= 100
+    assert rows(layout.FORCE) == len(times) >= 200
     assert rows(layout.SPEED) == int(np.sum(np.diff(times) > 0))  # the repeats have none
     assert rows(f"{layout.ROBOT}/link3") > 5
     assert not any(path.startswith("/world/truth") for path in chunks)
     last = chunks["/" + layout.WRENCH][-1].to_record_batch()
     (arrow,) = last.column("Arrows3D:vectors").to_pylist()[-1]
     # The tool points down (A = π): the sensor's +y is the base's −y (the push turns the
-    # tool a few degrees about x by the time the pedal ends it).
+    # tool some 8° about x by the time the pedal ends it).
     assert np.linalg.norm(arrow) == pytest.approx(6.0 * FORCE_SCALE, rel=1e-3)
-    assert arrow[1] < -0.99 * 6.0 * FORCE_SCALE
+    assert arrow[1] < -0.98 * 6.0 * FORCE_SCALE
