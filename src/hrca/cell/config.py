@@ -38,6 +38,7 @@ from hrca.hardware import (  # noqa: F401  (each registers the kinds of its driv
     netft_config,
     pedal_config,
     realsense_config,
+    socket_pedal_config,
 )
 
 #: The version of the cell file this module reads.

@@ -84,6 +84,29 @@ def decode_record(raw: bytes) -> RDTRecord:
     return RDTRecord(rdt_sequence, ft_sequence, status, tuple(counts))
 
 
+def decode_request(raw: bytes) -> tuple[int, int]:
+    """The (command, sample count) of a request (what the sensor reads).
+
+    Raises
+    ------
+    DeviceError
+        If it is not 8 bytes or its header is not 0x1234.
+    """
+    if len(raw) != _REQUEST.size:
+        raise DeviceError(f"malformed RDT request: {_REQUEST.size} bytes expected, got {len(raw)}")
+    header, command, count = _REQUEST.unpack(raw)
+    if header != RDT_HEADER:
+        raise DeviceError(
+            f"malformed RDT request: header {RDT_HEADER:#06x} expected, got {header:#06x}"
+        )
+    return command, count
+
+
+def encode_record(record: RDTRecord) -> bytes:
+    """The 36 bytes of `record` (what the sensor sends)."""
+    return _RECORD.pack(record.rdt_sequence, record.ft_sequence, record.status, *record.counts)
+
+
 class RDTSource:
     """The RDT stream of one Net F/T, as a `WrenchSource`.
 

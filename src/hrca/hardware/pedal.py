@@ -24,6 +24,7 @@ from typing import Any
 from hrca.devices import Clock, StepEvent, StepSignal
 from hrca.errors import DeviceError, InvalidInputError
 from hrca.hardware.clock import WallClock
+from hrca.hardware.input_events import SocketEvents
 from hrca.validation import positive_float
 
 logger = logging.getLogger(__name__)
@@ -168,7 +169,7 @@ class EvdevPedal(StepSignal):
     def close(self) -> None:
         """Stop reading (and release the device); forget presses not yet taken."""
         self._stop.set()
-        if isinstance(self.events, _DeviceEvents):
+        if isinstance(self.events, _DeviceEvents | SocketEvents):
             self.events.close()
         if self._thread is not None:
             self._thread.join(timeout=2 * _POLL)

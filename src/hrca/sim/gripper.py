@@ -15,6 +15,7 @@ import numpy as np
 from hrca.devices import Gripper
 from hrca.errors import DeviceError
 from hrca.geometry import Pose
+from hrca.sim.cell import SimCell
 from hrca.sim.robot import SimRobot
 from hrca.validation import positive_float
 
@@ -71,24 +72,8 @@ class SimGripper(Gripper):
         """
         self._require_connected()
         self._wait()
-        if self.holding:
-            return
-        tip = self.cell.tool_pose().inverse().transform(self.cell.bolt_pose().position)
-        across, along = float(np.linalg.norm(tip[:2])), abs(float(tip[2]))
-        if across > self.reach[0] or along > self.reach[1]:
-            raise DeviceError(
-                f"the bolt's tip is {1e3 * across:.1f} mm across and {1e3 * along:.1f} mm along "
-                f"the tool axis from the TCP; the fingers reach {1e3 * self.reach[0]:.1f} and "
-                f"{1e3 * self.reach[1]:.1f} mm: nothing gripped"
-            )
-        model, data, weld = self.cell.model, self.cell.data, self.cell.grip_weld
-        T_world_gripper = Pose(
-            data.xpos[self.cell.gripper_body], data.xquat[self.cell.gripper_body]
-        )
-        T_world_bolt = Pose(data.xpos[self.cell.bolt_body], data.xquat[self.cell.bolt_body])
-        relative = T_world_gripper.inverse() @ T_world_bolt
-        model.eq_data[weld, _RELPOSE] = np.concatenate((relative.position, relative.quaternion))
-        data.eq_active[weld] = 1
+        if not self.holding:
+            take_bolt(self.cell, self.reach)
 
     def release(self) -> None:
         """Let the bolt go, then open (for `duration`); releasing an open gripper only waits.
@@ -99,7 +84,7 @@ class SimGripper(Gripper):
             If not connected.
         """
         self._require_connected()
-        self.cell.data.eq_active[self.cell.grip_weld] = 0
+        let_go(self.cell)
         self._wait()
 
     def _require_connected(self) -> None:
@@ -111,3 +96,33 @@ class SimGripper(Gripper):
         pose = self.robot.hold().tool
         for _ in range(math.ceil(self.duration / self.robot.period - 1e-9)):
             self.robot.command(pose)
+
+
+def take_bolt(cell: SimCell, reach: tuple[float, float] = (0.001, 0.01)) -> None:
+    """Hold the bolt where it is relative to the gripper (turn the weld on).
+
+    Raises
+    ------
+    DeviceError
+        If the bolt's tip is farther than `reach` [m] from the TCP, across and along the tool
+        axis (the fingers close on nothing).
+    """
+    tip = cell.tool_pose().inverse().transform(cell.bolt_pose().position)
+    across, along = float(np.linalg.norm(tip[:2])), abs(float(tip[2]))
+    if across > reach[0] or along > reach[1]:
+        raise DeviceError(
+            f"the bolt's tip is {1e3 * across:.1f} mm across and {1e3 * along:.1f} mm along "
+            f"the tool axis from the TCP; the fingers reach {1e3 * reach[0]:.1f} and "
+            f"{1e3 * reach[1]:.1f} mm: nothing gripped"
+        )
+    model, data, weld = cell.model, cell.data, cell.grip_weld
+    T_world_gripper = Pose(data.xpos[cell.gripper_body], data.xquat[cell.gripper_body])
+    T_world_bolt = Pose(data.xpos[cell.bolt_body], data.xquat[cell.bolt_body])
+    relative = T_world_gripper.inverse() @ T_world_bolt
+    model.eq_data[weld, _RELPOSE] = np.concatenate((relative.position, relative.quaternion))
+    data.eq_active[weld] = 1
+
+
+def let_go(cell: SimCell) -> None:
+    """Let the bolt go (turn the weld off)."""
+    cell.data.eq_active[cell.grip_weld] = 0
