@@ -14,14 +14,19 @@ from collections.abc import Iterator, Sequence
 from types import ModuleType
 from typing import Any
 
-import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+import hrca.sim  # noqa: F401  (chooses MuJoCo's GL backend: before mujoco is imported)
 from hrca.cell.rerun_layout import xyzw
 from hrca.geometry import Pose, quat_rotate
 from hrca.sim.arm import JOINT_NAMES
 from hrca.sim.arm_kinematics import ArmKinematics
+
+# isort: off
+import mujoco  # after hrca.sim, which chooses its GL backend
+
+# isort: on
 
 _GEOM = mujoco.mjtGeom
 

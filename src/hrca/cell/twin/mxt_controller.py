@@ -10,7 +10,9 @@ logged). The reply goes out when that period's wall time has come (one period af
 previous reply, or at once when the PC is late), so the replies pace the PC as the
 controller's do. It carries the measured pose (FB_POSE, mm and A/B/C with A, C in [−π, π)),
 posture flags 7/0, the measured joints (FB_JOINT in the first block), the command's c_count
-and the timeout counter t_count (periods that passed without a command, once MOVEs began).
+and the timeout counter t_count. In a session the controller's time runs on without commands:
+after two periods without one the arm holds for a period, and so on each period (counted in
+t_count once MOVEs began), so a PC that waits (for the pedal, say) still sees time pass.
 I/O requests go to a `TwinHand` (general outputs written, inputs and outputs read). END ends
 the session: the arm holds, and the next NULL starts another.
 
@@ -125,15 +127,30 @@ class MxtTwinController:
         self.sock.close()
 
     def _serve(self) -> None:
+        period = self.robot.period
         while self._running.is_set():
-            ready, _, _ = select.select([self.sock], [], [], 0.05)
-            if not ready:
-                continue
-            try:
-                raw, address = self.sock.recvfrom(1024)
-            except OSError:
-                return
-            self._handle(raw, address)
+            wait = 0.05 if self._due is None else self._due + 2.0 * period - time.monotonic()
+            ready, _, _ = select.select([self.sock], [], [], max(0.0, wait))
+            if ready:
+                try:
+                    raw, address = self.sock.recvfrom(1024)
+                except OSError:
+                    return
+                self._handle(raw, address)
+            elif self._due is not None:
+                self._idle()
+
+    def _idle(self) -> None:
+        """A period without a command in a session: the controller's time runs on, the arm
+        holds (t_count counts it once MOVEs began)."""
+        with self.lock:
+            self._hold_cycle()
+            if self.after_cycle is not None:
+                self.after_cycle()
+        if self._moving:
+            self._t_count = (self._t_count + 1) % 65536
+        assert self._due is not None
+        self._due = max(self._due + self.robot.period, time.monotonic() - self.robot.period)
 
     def _handle(self, raw: bytes, address) -> None:
         if len(raw) != PACKET_SIZE:
@@ -152,7 +169,6 @@ class MxtTwinController:
             return
         if not self._in_session:
             self._begin()
-        self._count_timeouts(received)
         io = self._io(packet)
         with self.lock:
             self._cycle(packet)
@@ -180,12 +196,6 @@ class MxtTwinController:
         if self.on_session is not None:
             self.on_session()
 
-    def _count_timeouts(self, received: float) -> None:
-        """Periods without a command since the last reply (once MOVEs began)."""
-        if self._moving and self._due is not None:
-            missed = int((received - self._due) / self.robot.period)
-            self._t_count = (self._t_count + max(0, missed)) % 65536
-
     def _cycle(self, packet: MxtPacket) -> None:
         """One control period of the twin for `packet`."""
         if packet.command is Command.MOVE:
@@ -201,8 +211,11 @@ class MxtTwinController:
                     self.robot.hold()
                     return
             logger.warning("Mxt: MOVE of %s not served; the arm holds", packet.send_type.name)
-        self.robot.hold()
-        self.robot.command(self.robot.state().tool)
+        self._hold_cycle()
+
+    def _hold_cycle(self) -> None:
+        """One control period holding the measured pose."""
+        self.robot.command(self.robot.hold().tool)
 
     def _io(self, packet: MxtPacket) -> tuple[int, int, int]:
         """Apply the command's I/O fields: (reply I/O type, bit_top, the 16 signals)."""

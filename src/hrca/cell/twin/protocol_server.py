@@ -139,7 +139,7 @@ class ProtocolTwin:
             self.hand,
             self.lock,
             robot_config.port,
-            robot_config.program_stiffness,
+            robot_config.program_stiffness if mode is Mode.ASSEMBLE else None,
             after_cycle=self.person.tick,
             on_session=self.person.session_began,
         )

@@ -1,0 +1,160 @@
+"""The whole story on the protocol-level twin: `ProtocolTwin` serves Mxt, RDT, a RealSense
+recording and the pedal's input events from the MuJoCo twin on loopback, its scripted person
+teaching and assembling; the real drivers (`hrca.cell.real`, as ``--backend melfa``) teach,
+the skill is learned from the recorded demonstration, and the assembly puts the bolt into the
+true hole of the twin."""
+
+import logging
+import os
+import re
+import signal
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hrca.assembly.skill import Skill
+from hrca.cell.config import load_cell_config
+from hrca.cell.events import EventBus, Message, StepChanged
+from hrca.cell.real import assemble_on_cell, teach_on_cell
+from hrca.cell.twin.protocol_server import ProtocolTwin
+from hrca.cell.twin.scripted_person import Mode
+from hrca.errors import FileFormatError
+from hrca.recording import read_demonstration
+from hrca.sim.carry import hole_poses_now
+from hrca.vision.pipeline import make_detector
+
+pytest.importorskip("pyrealsense2")
+pytest.importorskip("evdev")
+
+ROOT = Path(__file__).resolve().parents[2]
+SHIPPED = ROOT / "configs" / "twin-cell.toml"
+TEACH_SCENE, ASSEMBLY_SCENE = 0, 1003
+
+
+def free_port(kind: int) -> int:
+    with socket.socket(socket.AF_INET, kind) as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+def twin_cell_file(tmp_path: Path, **replace: str) -> Path:
+    """configs/twin-cell.toml with free ports and the recording in `tmp_path`."""
+    text = SHIPPED.read_text()
+    text = text.replace("port = 10000", f"port = {free_port(socket.SOCK_DGRAM)}")
+    text = text.replace("port = 49152", f"port = {free_port(socket.SOCK_DGRAM)}")
+    text = text.replace("port = 10010", f"port = {free_port(socket.SOCK_STREAM)}")
+    text = text.replace("/tmp/hrca-twin-recording.db3", str(tmp_path / "twin.db3"))
+    for old, new in replace.items():
+        text = text.replace(old, new)
+    path = tmp_path / "twin-cell.toml"
+    path.write_text(text)
+    return path
+
+
+def steps_of(events: EventBus) -> list[str]:
+    """The steps published on `events` (messages logged, to tell why a session failed)."""
+    steps: list[str] = []
+
+    def listen(event) -> None:
+        if isinstance(event, StepChanged):
+            steps.append(event.step)
+        elif isinstance(event, Message):
+            logging.getLogger(__name__).info("%s: %s", event.level, event.text)
+
+    events.subscribe(listen)
+    return steps
+
+
+def test_teach_learn_and_assemble_through_the_real_drivers(tmp_path):
+    config = load_cell_config(twin_cell_file(tmp_path))
+    detector = make_detector("classical")
+
+    events = EventBus()
+    steps = steps_of(events)
+    with ProtocolTwin(config, TEACH_SCENE, Mode.TEACH) as twin:
+        outcome = teach_on_cell(config, tmp_path / "demo.h5", detector, events=events)
+        taught_hole = twin.cell.scene.hole_poses()[twin.cell.scene.target_hole]
+        person = [what for _, what in twin.person.actions]
+    assert outcome.stop.name == "NONE", outcome
+    assert steps == ["wait_for_start", "teaching", "done"]
+    assert person == ["presses to start, hands off", "has the bolt in, presses to end"]
+    demo = read_demonstration(tmp_path / "demo.h5")
+    assert demo.complete
+    assert [name for _, name in demo.events] == ["pedal", "pedal"]
+    # The demonstration reached the twin's target hole: the tip 10 mm or more down its axis.
+    end = taught_hole.inverse().transform(demo.positions[-1])
+    assert np.hypot(end[0], end[1]) < 1e-3
+    assert end[2] < -0.010
+    # The hole the camera found (in the played-back recording) is the one taught.
+    found = demo.hole
+    assert found is not None
+    assert found.distance(taught_hole)[0] < 2e-3
+
+    skill = Skill.from_demonstration(demo, source={"file": "demo.h5"})
+
+    events = EventBus()
+    steps = steps_of(events)
+    with ProtocolTwin(config, ASSEMBLY_SCENE, Mode.ASSEMBLE) as twin:
+        result = assemble_on_cell(config, skill, detector, hole=1, events=events)
+        truth = hole_poses_now(twin.cell)[1]
+        tip = truth.inverse().transform(twin.cell.bolt_pose().position)
+        released = not twin.cell.bolt_held
+        statistics = twin.mxt
+    assert result.success, result.message
+    assert steps == ["wait_for_bar", "localize", "insert", "hold", "release", "done"]
+    assert result.T_base_hole.distance(truth)[0] < 1.5e-3
+    # The bolt is really in the twin's true hole 1, let go: 10 mm or more down, on the axis.
+    assert released
+    assert tip[2] <= -0.010
+    assert np.hypot(tip[0], tip[1]) <= 1e-3
+    assert statistics.sessions >= 1
+    assert statistics.commands > 1000
+
+
+def test_hrca_twin_server_serves_a_cell_that_hrca_check_finds_whole(tmp_path):
+    """`hrca twin-server` in its own process; `hrca check` on the same cell file finds every
+    device working; Ctrl-C stops the server."""
+    from typer.testing import CliRunner
+
+    from hrca.cli import app
+
+    path = twin_cell_file(tmp_path)
+    env = dict(os.environ, PYTHONPATH=str(ROOT / "src"), COLUMNS="200")
+    server = subprocess.Popen(
+        [sys.executable, "-m", "hrca.cli", "twin-server", "--config", str(path), "--seed", "3"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        env=env,
+    )
+    try:
+        said = []
+        for line in server.stdout:
+            said.append(line)
+            if "Ctrl-C" in line:
+                break
+        printed = "".join(said)
+        assert "Ctrl-C" in printed, printed
+        for served in ("Mxt", "RDT", "pedal input events", "RealSense recording"):
+            assert served in printed, printed
+        result = CliRunner().invoke(app, ["check", "--config", str(path)], env={"COLUMNS": "200"})
+        assert result.exit_code == 0, result.output
+        for device in ("robot", "force_torque", "camera", "pedal", "gripper"):
+            assert re.search(rf"│ {device}\s+│ yes", result.output), result.output
+    finally:
+        server.send_signal(signal.SIGINT)
+        rest, _ = server.communicate(timeout=20)
+    assert server.returncode == 0, rest
+    assert "stopping" in rest
+
+
+def test_the_twin_refuses_a_cell_file_whose_camera_is_elsewhere(tmp_path):
+    path = twin_cell_file(
+        tmp_path, **{"position_m = [0.5, -0.26, 0.46]": "position_m = [0.5, -0.25, 0.46]"}
+    )
+    with pytest.raises(FileFormatError, match=r"camera\.T_base_camera"):
+        ProtocolTwin(load_cell_config(path), 0, Mode.ASSEMBLE)
