@@ -18,7 +18,7 @@ def recording(tmp_path_factory):
     pytest.importorskip("pyrealsense2")
     path = tmp_path_factory.mktemp("realsense") / "synthetic.db3"
     frames = synthetic_frames(4)
-    record(path, frames)
+    record(path, frames, (FX, FY, CX, CY))
     return path, frames
 
 

@@ -60,14 +60,11 @@ def decode_event(raw: bytes) -> InputEvent:
     return InputEvent(*_RECORD.unpack(raw))
 
 
-def key_events(code: int, down: float, up: float) -> list[InputEvent]:
-    """A key press: key-down at `down` and key-up at `up` [s], each with its SYN_REPORT."""
-    events = []
-    for moment, value in ((down, 1), (up, 0)):
-        sec = int(moment)
-        usec = min(999_999, round((moment - sec) * 1e6))
-        events += [InputEvent(sec, usec, EV_KEY, code, value), InputEvent(sec, usec, EV_SYN, 0, 0)]
-    return events
+def key_event(code: int, value: int, moment: float) -> tuple[InputEvent, InputEvent]:
+    """A key's change (`value` 1 down, 0 up) at `moment` [s] and its SYN_REPORT."""
+    sec = int(moment)
+    usec = min(999_999, round((moment - sec) * 1e6))
+    return InputEvent(sec, usec, EV_KEY, code, value), InputEvent(sec, usec, EV_SYN, SYN_REPORT, 0)
 
 
 class SocketEvents:

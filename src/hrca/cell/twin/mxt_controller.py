@@ -105,6 +105,7 @@ class MxtTwinController:
             raise DeviceError(f"cannot serve Mxt on 127.0.0.1:{port}: {error}") from error
         self.port = self.sock.getsockname()[1]
         self.commands = 0
+        self.idle_cycles = 0
         self.sessions = 0
         self._in_session = False
         self._moving = False
@@ -147,6 +148,7 @@ class MxtTwinController:
             self._hold_cycle()
             if self.after_cycle is not None:
                 self.after_cycle()
+        self.idle_cycles += 1
         if self._moving:
             self._t_count = (self._t_count + 1) % 65536
         assert self._due is not None

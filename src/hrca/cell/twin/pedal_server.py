@@ -1,19 +1,21 @@
 """The twin's foot pedal as a stream of Linux input_event records on a TCP socket on
 loopback (`hrca.hardware.input_events`), what a ``kind = "socket"`` pedal reads: each press
-is key-down, SYN_REPORT, and 80 ms later key-up, SYN_REPORT, stamped with the wall clock,
-sent to every connected reader."""
+is key-down, SYN_REPORT, and `PRESS_TIME` later key-up, SYN_REPORT, each sent when it
+happens, stamped with the wall clock, to every connected reader. Presses asked for while the
+pedal is down follow one another, `PRESS_TIME` apart (`press` never waits)."""
 
 from __future__ import annotations
 
 import contextlib
 import logging
+import queue
 import select
 import socket
 import threading
 import time
 
 from hrca.errors import DeviceError
-from hrca.hardware.input_events import encode_event, key_events
+from hrca.hardware.input_events import InputEvent, encode_event, key_event
 from hrca.hardware.pedal import key_code
 
 logger = logging.getLogger(__name__)
@@ -45,6 +47,7 @@ class PedalEventServer:
         self.listener.listen(4)
         self.port = self.listener.getsockname()[1]
         self.presses = 0
+        self._asked: queue.Queue[None] = queue.Queue()
         self._clients: list[socket.socket] = []
         self._lock = threading.Lock()
         self._running = threading.Event()
@@ -61,12 +64,15 @@ class PedalEventServer:
         self._running.set()
         self._thread = threading.Thread(target=self._accept, daemon=True, name="pedal-twin")
         self._thread.start()
+        self._presser = threading.Thread(target=self._press, daemon=True, name="pedal-presses")
+        self._presser.start()
 
     def stop(self) -> None:
         """Stop serving; the readers' connections close."""
         self._running.clear()
         if self._thread is not None:
             self._thread.join(2.0)
+            self._presser.join(2.0)
         with self._lock:
             for client in self._clients:
                 client.close()
@@ -74,9 +80,24 @@ class PedalEventServer:
         self.listener.close()
 
     def press(self) -> None:
-        """Press the pedal now (to every reader connected)."""
-        now = time.time()
-        data = b"".join(encode_event(e) for e in key_events(self.code, now, now + PRESS_TIME))
+        """Press the pedal (now, or once a press before it is over)."""
+        self._asked.put(None)
+
+    def _press(self) -> None:
+        while self._running.is_set():
+            try:
+                self._asked.get(timeout=0.05)
+            except queue.Empty:
+                continue
+            self._send(*key_event(self.code, 1, time.time()))
+            time.sleep(PRESS_TIME)
+            self._send(*key_event(self.code, 0, time.time()))
+            time.sleep(PRESS_TIME)
+            self.presses += 1
+            logger.info("pedal pressed (%d readers)", self.readers)
+
+    def _send(self, *events: InputEvent) -> None:
+        data = b"".join(encode_event(e) for e in events)
         with self._lock:
             for client in list(self._clients):
                 try:
@@ -84,8 +105,6 @@ class PedalEventServer:
                 except OSError:
                     self._clients.remove(client)
                     client.close()
-        self.presses += 1
-        logger.info("pedal pressed (%d readers)", self.readers)
 
     def _accept(self) -> None:
         while self._running.is_set():
