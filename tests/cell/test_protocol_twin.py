@@ -22,7 +22,7 @@ from hrca.cell.events import EventBus, Message, StepChanged
 from hrca.cell.real import assemble_on_cell, teach_on_cell
 from hrca.cell.twin.protocol_server import ProtocolTwin
 from hrca.cell.twin.scripted_person import Mode
-from hrca.errors import FileFormatError
+from hrca.errors import DeviceError, FileFormatError
 from hrca.recording import read_demonstration
 from hrca.sim.carry import hole_poses_now
 from hrca.vision.pipeline import make_detector
@@ -69,20 +69,28 @@ def steps_of(events: EventBus) -> list[str]:
     return steps
 
 
-def test_teach_learn_and_assemble_through_the_real_drivers(tmp_path):
-    config = load_cell_config(twin_cell_file(tmp_path))
-    detector = make_detector("classical")
-
+@pytest.fixture(scope="module")
+def taught(tmp_path_factory):
+    """One demonstration through the real drivers on the twin of TEACH_SCENE: the cell file,
+    the steps seen, the outcome, the person's actions, the recorded file and the true hole."""
+    folder = tmp_path_factory.mktemp("protocol-twin")
+    config = load_cell_config(twin_cell_file(folder))
     events = EventBus()
     steps = steps_of(events)
     with ProtocolTwin(config, TEACH_SCENE, Mode.TEACH) as twin:
-        outcome = teach_on_cell(config, tmp_path / "demo.h5", detector, events=events)
-        taught_hole = twin.cell.scene.hole_poses()[twin.cell.scene.target_hole]
+        detector = make_detector("classical")
+        outcome = teach_on_cell(config, folder / "demo.h5", detector, events=events)
+        hole = twin.cell.scene.hole_poses()[twin.cell.scene.target_hole]
         person = [what for _, what in twin.person.actions]
+    return config, steps, outcome, person, folder / "demo.h5", hole
+
+
+def test_a_demonstration_through_the_real_drivers_reaches_the_hole(taught):
+    _, steps, outcome, person, path, taught_hole = taught
     assert outcome.stop.name == "NONE", outcome
     assert steps == ["wait_for_start", "teaching", "done"]
     assert person == ["presses to start, hands off", "has the bolt in, presses to end"]
-    demo = read_demonstration(tmp_path / "demo.h5")
+    demo = read_demonstration(path)
     assert demo.complete
     assert [name for _, name in demo.events] == ["pedal", "pedal"]
     # The demonstration reached the twin's target hole: the tip 10 mm or more down its axis.
@@ -94,16 +102,18 @@ def test_teach_learn_and_assemble_through_the_real_drivers(tmp_path):
     assert found is not None
     assert found.distance(taught_hole)[0] < 2e-3
 
-    skill = Skill.from_demonstration(demo, source={"file": "demo.h5"})
 
+def test_the_skill_learned_from_it_assembles_into_the_true_hole(taught):
+    config, _, _, _, path, _ = taught
+    skill = Skill.from_demonstration(read_demonstration(path), source={"file": "demo.h5"})
     events = EventBus()
     steps = steps_of(events)
     with ProtocolTwin(config, ASSEMBLY_SCENE, Mode.ASSEMBLE) as twin:
-        result = assemble_on_cell(config, skill, detector, hole=1, events=events)
+        result = assemble_on_cell(config, skill, make_detector("classical"), 1, events=events)
         truth = hole_poses_now(twin.cell)[1]
         tip = truth.inverse().transform(twin.cell.bolt_pose().position)
         released = not twin.cell.bolt_held
-        statistics = twin.mxt
+        controller = twin.mxt
     assert result.success, result.message
     assert steps == ["wait_for_bar", "localize", "insert", "hold", "release", "done"]
     assert result.T_base_hole.distance(truth)[0] < 1.5e-3
@@ -111,8 +121,8 @@ def test_teach_learn_and_assemble_through_the_real_drivers(tmp_path):
     assert released
     assert tip[2] <= -0.010
     assert np.hypot(tip[0], tip[1]) <= 1e-3
-    assert statistics.sessions >= 1
-    assert statistics.commands > 1000
+    assert controller.sessions >= 1
+    assert controller.commands > 1000
 
 
 def test_hrca_twin_server_serves_a_cell_that_hrca_check_finds_whole(tmp_path):
@@ -158,3 +168,17 @@ def test_the_twin_refuses_a_cell_file_whose_camera_is_elsewhere(tmp_path):
     )
     with pytest.raises(FileFormatError, match=r"camera\.T_base_camera"):
         ProtocolTwin(load_cell_config(path), 0, Mode.ASSEMBLE)
+
+
+def test_a_port_in_use_is_a_device_error_and_leaves_nothing_bound(tmp_path):
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as taken:
+        taken.bind(("127.0.0.1", 0))
+        path = twin_cell_file(tmp_path)
+        text = re.sub(r"port = \d+", f"port = {taken.getsockname()[1]}", path.read_text(), count=1)
+        path.write_text(text)
+        config = load_cell_config(path)
+        with pytest.raises(DeviceError, match="cannot serve Mxt"):
+            ProtocolTwin(config, 0, Mode.ASSEMBLE)
+    pedal_port = config.device("pedal").port
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
+        probe.bind(("127.0.0.1", pedal_port))  # the pedal's listener was closed again

@@ -26,7 +26,7 @@ from hrca.cell.twin.rdt_sensor import RDTTwinSensor
 from hrca.cell.twin.realsense_recording import record_twin_frame
 from hrca.cell.twin.scripted_person import Mode, ScriptedPerson
 from hrca.cell.twin.twin_hand import TwinHand
-from hrca.errors import FileFormatError
+from hrca.errors import DeviceError, FileFormatError
 from hrca.geometry import Pose
 from hrca.hardware.melfa_config import MelfaConfig
 from hrca.hardware.melfa_hand_config import MelfaHandConfig
@@ -131,26 +131,14 @@ class ProtocolTwin:
                     "8 frames of the twin's camera, 640 × 480",
                 )
             )
+        self.hand = TwinHand(cell, hand_config.signals)
         self.pedal = PedalEventServer(pedal_config.key, pedal_config.port)
         self.person = ScriptedPerson(cell, mode, self.pedal.press, seed)
-        self.hand = TwinHand(cell, hand_config.signals)
-        self.mxt = MxtTwinController(
-            robot,
-            self.hand,
-            self.lock,
-            robot_config.port,
-            robot_config.program_stiffness if mode is Mode.ASSEMBLE else None,
-            after_cycle=self.person.tick,
-            on_session=self.person.session_began,
-        )
-        self.rdt = RDTTwinSensor(
-            sensor,
-            self.lock,
-            sensor_config.rate,
-            sensor_config.counts_per_force,
-            sensor_config.counts_per_torque,
-            sensor_config.port,
-        )
+        try:
+            self._bind_robot_and_sensor(robot, sensor, robot_config, sensor_config, mode)
+        except DeviceError:
+            self.pedal.listener.close()
+            raise
         self.robot, self.sensor = robot, sensor
         self.served = [
             Served(
@@ -168,6 +156,38 @@ class ProtocolTwin:
             ),
             *self.served,
         ]
+
+    def _bind_robot_and_sensor(
+        self,
+        robot: SimRobot,
+        sensor: SimForceTorqueSensor,
+        robot_config: MelfaConfig,
+        sensor_config: NetFTConfig,
+        mode: Mode,
+    ) -> None:
+        """The Mxt controller and the RDT sensor on their ports (neither left bound if the
+        other cannot be)."""
+        self.mxt = MxtTwinController(
+            robot,
+            self.hand,
+            self.lock,
+            robot_config.port,
+            robot_config.program_stiffness if mode is Mode.ASSEMBLE else None,
+            after_cycle=self.person.tick,
+            on_session=self.person.session_began,
+        )
+        try:
+            self.rdt = RDTTwinSensor(
+                sensor,
+                self.lock,
+                sensor_config.rate,
+                sensor_config.counts_per_force,
+                sensor_config.counts_per_torque,
+                sensor_config.port,
+            )
+        except DeviceError:
+            self.mxt.sock.close()
+            raise
 
     def start(self) -> ProtocolTwin:
         """Start serving (threads); returns self."""
