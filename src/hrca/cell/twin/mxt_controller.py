@@ -183,7 +183,10 @@ class MxtTwinController:
         wait = due - time.monotonic()
         if wait > 0.0:
             time.sleep(wait)
-        self.sock.sendto(reply, address)
+        try:
+            self.sock.sendto(reply, address)
+        except OSError as error:
+            logger.warning("Mxt: cannot reply to %s: %s", address, error)
 
     def _begin(self) -> None:
         """A new session: the program's compliance on, the arm holding where it is."""
