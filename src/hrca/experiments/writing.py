@@ -14,13 +14,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-import hrca.sim  # noqa: F401  (first: it picks MuJoCo's GL backend before mujoco loads)
-
-# isort: split
-import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+import hrca.sim  # noqa: F401  (chooses MuJoCo's GL backend: before mujoco is imported)
 from hrca.cell.twin.devices import calibrate_tool_load
 from hrca.control.admittance import AdmittanceController, KTCGains, SafetyLimits
 from hrca.control.motion import move_to
@@ -36,6 +33,11 @@ from hrca.sim.ft_sensor import SimForceTorqueSensor
 from hrca.sim.model import BOARD_NAME, BoardPlate
 from hrca.sim.robot import SimRobot
 from hrca.sim.scene import sample_scene
+
+# isort: off
+import mujoco  # after hrca.sim, which chooses its GL backend
+
+# isort: on
 
 #: Single-stroke glyphs, (x, y) in letter heights, starting and ending on the baseline so that
 #: letters join as in cursive writing.
