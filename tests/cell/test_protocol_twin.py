@@ -20,6 +20,7 @@ from hrca.assembly.skill import Skill
 from hrca.cell.config import load_cell_config
 from hrca.cell.events import EventBus, Message, StepChanged
 from hrca.cell.real import assemble_on_cell, teach_on_cell
+from hrca.cell.twin.protocol_cell_file import protocol_cell_file
 from hrca.cell.twin.protocol_server import ProtocolTwin
 from hrca.cell.twin.scripted_person import Mode
 from hrca.errors import DeviceError, FileFormatError
@@ -35,22 +36,13 @@ SHIPPED = ROOT / "configs" / "twin-cell.toml"
 TEACH_SCENE, ASSEMBLY_SCENE = 0, 1003
 
 
-def free_port(kind: int) -> int:
-    with socket.socket(socket.AF_INET, kind) as probe:
-        probe.bind(("127.0.0.1", 0))
-        return probe.getsockname()[1]
-
-
 def twin_cell_file(tmp_path: Path, **replace: str) -> Path:
-    """configs/twin-cell.toml with free ports and the recording in `tmp_path`."""
-    text = SHIPPED.read_text()
-    text = text.replace("port = 10000", f"port = {free_port(socket.SOCK_DGRAM)}")
-    text = text.replace("port = 49152", f"port = {free_port(socket.SOCK_DGRAM)}")
-    text = text.replace("port = 10010", f"port = {free_port(socket.SOCK_STREAM)}")
-    text = text.replace("/tmp/hrca-twin-recording.db3", str(tmp_path / "twin.db3"))
+    """configs/twin-cell.toml with free ports and the recording in `tmp_path`, with each
+    `replace` (old text → new) made."""
+    path = protocol_cell_file(SHIPPED, tmp_path)
+    text = path.read_text()
     for old, new in replace.items():
         text = text.replace(old, new)
-    path = tmp_path / "twin-cell.toml"
     path.write_text(text)
     return path
 

@@ -3,6 +3,7 @@ clear message (or the documented recovery), no unsafe command and no recorded sa
 and what each injected fault does to a device."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,6 +18,8 @@ from hrca.experiments.fault_injection import (
     FaultyPedal,
 )
 from hrca.experiments.faults import cases, faults_experiment
+
+TWIN_CELL = Path(__file__).resolve().parents[2] / "configs" / "twin-cell.toml"
 
 
 class Readings:
@@ -85,6 +88,8 @@ def test_a_pedal_fault_echoes_every_press(fault, echoes):
 def test_every_case_is_listed_once():
     listed = cases()
     assert len(listed) == len(set(listed))
+    assert ("mxt_lost_20", "assembly (protocol twin)") in listed
+    assert not any("protocol" in session for _, session in cases(protocol=False))
     assert ("camera_no_frame", "teaching") not in listed  # the twin teaches with no camera
     assert {"recording_killed", "recording_disk_full"} <= {f for f, _ in listed}
 
@@ -95,8 +100,9 @@ def test_sessions_under_faults_hold_and_lose_nothing(tmp_path, skill):
         ("pedal_twice", "assembly"),
         ("ft_gone", "teaching"),
         ("recording_killed", "teaching"),
+        ("rdt_gone_1s", "assembly (protocol twin)"),
     ]
-    rows = faults_experiment(skill, "classical", tmp_path, chosen)
+    rows = faults_experiment(skill, "classical", tmp_path, chosen, twin_config=TWIN_CELL)
     document = json.loads((tmp_path / "results.json").read_text())
     assert document["format"] == "hrca.experiment.faults"
     assert [(c["fault"], c["session"]) for c in document["cases"]] == chosen
@@ -115,6 +121,10 @@ def test_sessions_under_faults_hold_and_lose_nothing(tmp_path, skill):
     assert twice["hold_s"] > 2.0
     # ... a stream gone mid-demonstration holds the robot, the samples so far kept.
     assert "F/T stream stopped" in by["ft_gone", "teaching"]["message"]
+    # ... the F/T stream gone under the real driver is a stale reading: the robot holds.
+    gone = by["rdt_gone_1s", "assembly (protocol twin)"]
+    assert gone["outcome"] == "failed"
+    assert "stale" in gone["message"]
     killed = by["recording_killed", "teaching"]
     assert killed["held"] is None
     assert "killed" in killed["message"]

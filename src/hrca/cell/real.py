@@ -13,7 +13,7 @@ from hrca.assembly.skill import Skill
 from hrca.assembly.task import TaskOutcome, TaskSettings
 from hrca.cell.assembly import AssemblySession
 from hrca.cell.config import CellConfig
-from hrca.cell.devices import CellDevices, build_controller, build_devices
+from hrca.cell.devices import CellDevices, Wrap, build_controller, build_devices
 from hrca.cell.events import EventBus, Message
 from hrca.cell.scene_steps import SceneStepSettings
 from hrca.cell.teaching import TeachingSession
@@ -81,12 +81,14 @@ def assemble_on_cell(
     clock: Clock | None = None,
     learner: CalibrationLearner | None = None,
     scene_steps: SceneStepSettings | None = None,
+    wrap: Wrap | None = None,
 ) -> TaskOutcome:
     """One assembly on the cell of `config` (`AssemblySession`): pedal, localise, insert,
     hold, release; the target `hole`, or one of those found (None); `learner` corrects the
     camera by what earlier searches found, and learns from this run's. With `scene_steps`
     the cell sees the steps for itself (the pedal overriding) and a hand in the insertion
-    zone stops the robot (`hrca.cell.scene_steps`).
+    zone stops the robot (`hrca.cell.scene_steps`). `wrap` puts something between the
+    session and the devices (e.g. a command monitor); the devices themselves are connected.
 
     Raises
     ------
@@ -94,6 +96,9 @@ def assemble_on_cell(
         If the cell lacks a camera or a pedal, or a device cannot be connected.
     """
     devices = build_devices(config, clock)
-    session = AssemblySession(devices, detector, skill, settings, events, learner, scene_steps)
+    session_devices = devices if wrap is None else wrap(devices)
+    session = AssemblySession(
+        session_devices, detector, skill, settings, events, learner, scene_steps
+    )
     with devices:
         return session.run(hole, np.random.default_rng())

@@ -224,6 +224,13 @@ def experiment_faults(
         list[str] | None,
         typer.Option(help="Only this case, FAULT:SESSION (repeatable; default: every case)."),
     ] = None,
+    twin_config: Annotated[
+        Path | None,
+        typer.Option(
+            help="The protocol twin's cell file, for the link faults through the real drivers "
+            "(default: configs/twin-cell.toml where it is; without one they are left out)."
+        ),
+    ] = None,
 ) -> None:
     """Whole teaching and assembly sessions in the twin with one fault injected per run (the
     F/T sensor, the camera, the pedal, the recording), a command monitor counting unsafe
@@ -232,7 +239,9 @@ def experiment_faults(
     from hrca.experiments.faults import cases, faults_experiment
 
     with clean_errors():
-        known = cases()
+        shipped = Path("configs/twin-cell.toml")
+        twin = twin_config or (shipped if shipped.is_file() else None)
+        known = cases(twin is not None)
         chosen = None
         if case:
             chosen = [tuple(c.split(":", 1)) for c in case]
@@ -248,6 +257,7 @@ def experiment_faults(
                 out,
                 chosen,
                 lambda done, total: status.update(f"case {done}/{total}"),
+                twin,
             )
     console.print((out / "report.md").read_text(encoding="utf-8"))
     console.print(f"Written to {out}/results.json and report.md")

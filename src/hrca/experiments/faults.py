@@ -5,7 +5,10 @@ Each case says how the session ended, whether the robot was left holding, what t
 saw, and how many recorded samples were lost.
 
 Faults act from a moment of the session: the F/T faults 1.5 s into the demonstration or
-0.5 s into the insertion, the camera and pedal faults from the start.
+0.5 s into the insertion, the camera and pedal faults from the start, the recording faults
+in a process of their own (`hrca.experiments.recording_faults`), the link faults 0.5 s into
+an insertion through the real drivers on the protocol twin
+(`hrca.experiments.protocol_faults`).
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ from hrca.cell.twin.assembly import assemble_in_twin
 from hrca.cell.twin.teaching import teach_in_twin
 from hrca.errors import HrcaError
 from hrca.experiments.fault_injection import FAULTS, Arming, inject
+from hrca.experiments.protocol_faults import PROTOCOL_FAULTS, run_protocol_fault
 from hrca.experiments.recording_faults import RECORDING_FAULTS, run_recording_fault
 from hrca.jsonfile import write_json
 from hrca.recording import PARTIAL_SUFFIX, read_demonstration
@@ -39,15 +43,23 @@ ARM_AFTER = {"teaching": 1.5, "insert": 0.5}
 ASSEMBLY_SEED, TEACHING_SEED, PERSON = 1, 0, 100
 
 
-def cases() -> list[tuple[str, str]]:
+PROTOCOL_SESSION = "assembly (protocol twin)"
+
+
+def cases(protocol: bool = True) -> list[tuple[str, str]]:
     """(fault, session) of every case: each device fault in the sessions it can reach (the
-    twin's teaching has no camera), and the recording faults in teaching."""
-    return [
-        (fault, session)
-        for fault in FAULTS
-        for session in ("teaching", "assembly")
-        if not (fault.startswith("camera_") and session == "teaching")
-    ] + [(fault, "teaching") for fault in RECORDING_FAULTS]
+    twin's teaching has no camera), the recording faults in teaching, and (with `protocol`)
+    the link faults in an assembly through the real drivers on the protocol twin."""
+    return (
+        [
+            (fault, session)
+            for fault in FAULTS
+            for session in ("teaching", "assembly")
+            if not (fault.startswith("camera_") and session == "teaching")
+        ]
+        + [(fault, "teaching") for fault in RECORDING_FAULTS]
+        + ([(fault, PROTOCOL_SESSION) for fault in PROTOCOL_FAULTS] if protocol else [])
+    )
 
 
 class _Watch:
@@ -73,11 +85,21 @@ class _Watch:
 
 
 def run_case(
-    fault: str, session: str, skill: Skill, detector: Detector, folder: Path
+    fault: str,
+    session: str,
+    skill: Skill,
+    detector: Detector,
+    folder: Path,
+    twin_config: Path | None = None,
 ) -> dict[str, Any]:
-    """One session with `fault`; the row of results.json."""
+    """One session with `fault`; the row of results.json. The link faults need the protocol
+    twin's cell file `twin_config` (configs/twin-cell.toml)."""
     if fault in RECORDING_FAULTS:
         return run_recording_fault(fault, folder)
+    if fault in PROTOCOL_FAULTS:
+        if twin_config is None:
+            raise HrcaError(f"{fault} runs on the protocol twin: give its cell file")
+        return run_protocol_fault(fault, skill, detector, folder, twin_config)
     watch = _Watch(fault)
     events = EventBus()
     events.subscribe(watch)
@@ -147,12 +169,16 @@ def _bar_mask(devices: CellDevices) -> Callable | None:
 
 
 def run_faults(
-    skill: Skill, detector: Detector, selected: list[tuple[str, str]] | None = None
+    skill: Skill,
+    detector: Detector,
+    selected: list[tuple[str, str]] | None = None,
+    twin_config: Path | None = None,
 ) -> Iterator[dict[str, Any]]:
-    """The rows of the `selected` cases (all by default), one at a time."""
+    """The rows of the `selected` cases (all by default; the link faults only with the
+    protocol twin's cell file `twin_config`), one at a time."""
     with tempfile.TemporaryDirectory(prefix="hrca-faults-") as folder:
-        for fault, session in selected or cases():
-            yield run_case(fault, session, skill, detector, Path(folder))
+        for fault, session in selected or cases(twin_config is not None):
+            yield run_case(fault, session, skill, detector, Path(folder), twin_config)
 
 
 def faults_experiment(
@@ -161,13 +187,15 @@ def faults_experiment(
     out: Path,
     selected: list[tuple[str, str]] | None = None,
     progress: Callable[[int, int], None] | None = None,
+    twin_config: Path | None = None,
 ) -> list[dict[str, Any]]:
-    """Run the `selected` cases (all by default) and write OUT/results.json and report.md."""
+    """Run the `selected` cases (all by default: the link faults with `twin_config`) and
+    write OUT/results.json and report.md."""
     from hrca.vision.pipeline import make_detector
 
-    chosen = selected or cases()
+    chosen = selected or cases(twin_config is not None)
     rows = []
-    for row in run_faults(skill, make_detector(detector), chosen):
+    for row in run_faults(skill, make_detector(detector), chosen, twin_config):
         rows.append(row)
         if progress is not None:
             progress(len(rows), len(chosen))
@@ -205,7 +233,7 @@ def write_results(path: Path, rows: list[dict[str, Any]], detector: str) -> None
             "format": FORMAT,
             "version": 1,
             "detector": detector,
-            "faults": FAULTS | RECORDING_FAULTS,
+            "faults": FAULTS | RECORDING_FAULTS | PROTOCOL_FAULTS,
             "cases": rows,
             "unsafe_commands": sum(r["unsafe_commands"] for r in rows),
             "samples_lost": sum(r["samples_lost"] for r in rows),
