@@ -6,7 +6,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup system browser demo test lint bench lasa clean
+.PHONY: setup system browser demo test lint bench lasa soak clean
 
 setup: system $(STAMP)
 
@@ -62,6 +62,15 @@ bench: setup
 
 lasa: setup
 	$(BIN)/hrca lasa
+
+# The control loop for SOAK_MINUTES against the protocol twin (hrca twin-server on loopback),
+# F/T streaming and recording on; figures in out/soak/results.json (docs/reliability.md).
+SOAK_MINUTES ?= 10
+soak: setup
+	@$(BIN)/hrca twin-server --config configs/twin-cell.toml > /tmp/hrca-soak-server.log 2>&1 & \
+	server=$$!; sleep 10; \
+	$(BIN)/hrca experiment soak --config configs/twin-cell.toml --minutes $(SOAK_MINUTES) \
+		--out out/soak; status=$$?; kill -INT $$server; wait $$server; exit $$status
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .ruff_cache

@@ -5,6 +5,7 @@ what the session asked of the robot (the drivers refuse what the robot cannot do
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -13,6 +14,9 @@ from numpy.typing import NDArray
 from hrca.control.admittance import SafetyLimits
 from hrca.devices import Robot, RobotProxy, RobotState
 from hrca.geometry import Pose
+
+#: The shortest span the measured tool speed is taken over [s].
+SPEED_WINDOW = 0.02
 
 
 @dataclass(frozen=True)
@@ -46,7 +50,10 @@ class MonitoredRobot(RobotProxy):
     unsafe_commands : int
         Commands over the speed or the step limit, or outside the workspace.
     max_step_m, max_command_speed_mps, max_tool_speed_mps : float
-        The largest commanded step [m], commanded speed and measured tool speed [m/s].
+        The largest commanded step [m], commanded speed and measured tool speed [m/s] (the
+        measured speed over at least `SPEED_WINDOW`: a driver stamps its feedback when it
+        arrives, and the jitter of arrival would turn a cycle's 0.4 mm into metres per
+        second).
     holding : bool
         Whether the robot was last told to hold (no command since).
     """
@@ -58,7 +65,7 @@ class MonitoredRobot(RobotProxy):
         self.max_step_m = self.max_command_speed_mps = self.max_tool_speed_mps = 0.0
         self.holding = False
         self._last: NDArray | None = None
-        self._measured: RobotState | None = None
+        self._measured: deque[RobotState] = deque()
 
     def command(self, T_base_tool: Pose) -> RobotState:
         """Check `T_base_tool`, count it, and send it on."""
@@ -81,11 +88,16 @@ class MonitoredRobot(RobotProxy):
         return state
 
     def _measure(self, state: RobotState) -> None:
-        last = self._measured
-        if last is not None and state.time > last.time:
-            moved = float(np.linalg.norm(state.tool.position - last.tool.position))
-            self.max_tool_speed_mps = max(self.max_tool_speed_mps, moved / (state.time - last.time))
-        self._measured = state
+        seen = self._measured
+        if seen and state.time <= seen[-1].time:
+            return  # a repeated (or reordered) state
+        seen.append(state)
+        while len(seen) > 2 and state.time - seen[1].time >= SPEED_WINDOW:
+            seen.popleft()
+        span = state.time - seen[0].time
+        if span >= SPEED_WINDOW:
+            moved = float(np.linalg.norm(state.tool.position - seen[0].tool.position))
+            self.max_tool_speed_mps = max(self.max_tool_speed_mps, moved / span)
 
     def hold(self) -> RobotState:
         """Hold (the next command is measured from where the robot holds)."""
