@@ -72,7 +72,7 @@ def read_json(path: str | os.PathLike, expected_format: str, versions: set[int])
     if found != expected_format:
         raise FileFormatError(f"{path} has format {found!r}, expected {expected_format!r}")
     version = document.get("version")
-    if version not in versions:
+    if isinstance(version, bool) or not isinstance(version, int) or version not in versions:
         raise FileFormatError(
             f"{path} has version {version!r} of {expected_format}; "
             f"this hrca reads {sorted(versions)}"

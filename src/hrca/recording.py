@@ -24,6 +24,7 @@ quaternions (w, x, y, z); the reader refuses quaternions whose norm is off 1 by 
 
 from __future__ import annotations
 
+import ctypes
 import datetime
 import logging
 import math
@@ -36,6 +37,7 @@ from typing import Any, Final, Self
 
 import h5py
 import numpy as np
+from h5py import h5f, h5p
 from numpy.typing import ArrayLike, NDArray
 
 from hrca.errors import FileFormatError, HrcaError, InvalidInputError
@@ -80,6 +82,8 @@ _ROW_WIDTH: Final = _start
 del _start, _name, _width, _rest
 
 _EVENT_NAME_DTYPE: Final = h5py.string_dtype("utf-8", MAX_EVENT_NAME_BYTES)
+#: Metadata read attempts of the SWMR reader of a file whose writer died (`_swmr_file_access`).
+_SWMR_READ_ATTEMPTS: Final = 2
 _LIBVER: Final = ("v110", "v110")  # SWMR needs ≥ 1.10; capped so HDF5 1.10+ can read it
 
 
@@ -637,9 +641,46 @@ def _open(path: Path) -> h5py.File:
         if "already open for" not in str(first):
             raise FileFormatError(f"{path} is not a readable HDF5 file: {first}") from first
         try:
-            return h5py.File(path, "r", swmr=True)
+            access = _swmr_file_access()
+            return h5py.File(
+                h5f.open(os.fsencode(path), h5f.ACC_RDONLY | h5f.ACC_SWMR_READ, access)
+            )
         except OSError as error:
             raise FileFormatError(f"{path} is not a readable HDF5 file: {error}") from error
+
+
+def _swmr_file_access() -> h5p.PropFAID:
+    """File access of a SWMR reader that tries each metadata read `_SWMR_READ_ATTEMPTS` times.
+
+    HDF5's SWMR reader retries a metadata block whose checksum fails 100 times, waiting longer
+    each time (a writer may be mid-write): minutes on a damaged file. A file whose writer died
+    changes no more. HDF5's ``H5Pset_metadata_read_attempts`` is not in h5py's API: it is
+    called in the libhdf5 that h5py loaded; where that is not found, HDF5's default stays.
+    """
+    access = h5p.create(h5p.FILE_ACCESS)
+    access.set_fclose_degree(h5f.CLOSE_STRONG)
+    library = _loaded_hdf5()
+    if library is not None:
+        library.H5Pset_metadata_read_attempts(ctypes.c_int64(access.id), _SWMR_READ_ATTEMPTS)
+    return access
+
+
+def _loaded_hdf5() -> ctypes.CDLL | None:
+    """The libhdf5 mapped into this process (h5py's), or None (no /proc, or not found)."""
+    try:
+        maps = Path("/proc/self/maps").read_text().splitlines()
+    except OSError:
+        return None
+    for line in maps:
+        name = line.split()[-1]  # address, permissions, offset, device, inode[, path]
+        if os.path.basename(name).startswith("libhdf5") and "_hl" not in os.path.basename(name):
+            try:
+                library = ctypes.CDLL(name)
+                library.H5Pset_metadata_read_attempts.argtypes = [ctypes.c_int64, ctypes.c_uint]
+                return library
+            except (OSError, AttributeError):
+                return None
+    return None
 
 
 def _attr(group: h5py.Group | h5py.File, name: str, where: str) -> Any:

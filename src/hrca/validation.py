@@ -74,6 +74,19 @@ def positive_float(name: str, value: float) -> float:
     return number
 
 
+def positive_int(name: str, value: int) -> int:
+    """Return `value`, checking that it is an integer > 0 (a bool is not).
+
+    Raises
+    ------
+    InvalidInputError
+        If it is not (the message names `name`).
+    """
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value <= 0:
+        raise InvalidInputError(f"{name} must be an integer > 0, got {value!r}")
+    return int(value)
+
+
 def float_in(name: str, value: float, low: float, high: float, low_open: bool = False) -> float:
     """Return `value` as a float, checking that it is a finite real number in [low, high].
 

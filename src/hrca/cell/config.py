@@ -105,6 +105,8 @@ def load_cell_config(path: str | Path) -> CellConfig:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except OSError as error:
         raise FileFormatError(f"cannot read the cell file {path}: {error}") from error
+    except UnicodeDecodeError as error:
+        raise FileFormatError(f"{path}: not UTF-8 text (a TOML file must be): {error}") from error
     except tomllib.TOMLDecodeError as error:
         raise FileFormatError(f"{path}: not valid TOML: {error}") from error
     root = ConfigTable(data, "", str(path))

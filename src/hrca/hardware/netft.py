@@ -70,6 +70,23 @@ def encode_request(command: RDTCommand, sample_count: int = 0) -> bytes:
     return _REQUEST.pack(RDT_HEADER, command, sample_count)
 
 
+def encode_record(record: RDTRecord) -> bytes:
+    """The 36 bytes of `record` (as the sensor sends it).
+
+    Raises
+    ------
+    DeviceError
+        If a field is out of its range (u32 sequences and status, i32 counts) or there are
+        not 6 counts.
+    """
+    if len(record.counts) != 6:
+        raise DeviceError(f"an RDT record holds 6 counts, got {len(record.counts)}")
+    try:
+        return _RECORD.pack(record.rdt_sequence, record.ft_sequence, record.status, *record.counts)
+    except struct.error as error:
+        raise DeviceError(f"cannot encode RDT record {record}: {error}") from error
+
+
 def decode_record(raw: bytes) -> RDTRecord:
     """Parse one record.
 

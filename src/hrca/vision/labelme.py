@@ -28,6 +28,7 @@ import binascii
 import io
 import logging
 import os
+import struct
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -47,6 +48,20 @@ log = logging.getLogger(__name__)
 LABELME_VERSION = "5.5.0"
 #: The label of a hole opening.
 HOLE_LABEL = "hole"
+#: Largest imageWidth and imageHeight read [px] (an 8K frame; masks are H × W arrays).
+MAX_SIDE = 8192
+#: What PIL raises on a broken image file (a truncated or corrupt PNG raises SyntaxError,
+#: EOFError or struct.error from its parsers), and base64's error.
+_IMAGE_ERRORS = (
+    OSError,
+    SyntaxError,
+    EOFError,
+    struct.error,
+    UnidentifiedImageError,
+    Image.DecompressionBombError,
+    binascii.Error,
+    ValueError,
+)
 #: Shape types that become masks, and how many points each needs (None: at least three).
 SHAPE_POINTS = {"polygon": None, "circle": 2, "rectangle": 2}
 
@@ -215,8 +230,10 @@ def read_labelme(path: str | os.PathLike) -> Annotation:
             raise FileFormatError(f"{path} is not a labelme file: no field {name!r}")
     width, height = document["imageWidth"], document["imageHeight"]
     for name, value in (("imageWidth", width), ("imageHeight", height)):
-        if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
-            raise FileFormatError(f"{path}: {name} must be a positive integer, got {value!r}")
+        if isinstance(value, bool) or not isinstance(value, int) or not 0 < value <= MAX_SIDE:
+            raise FileFormatError(
+                f"{path}: {name} must be an integer in [1, {MAX_SIDE}] [px], got {value!r}"
+            )
     if not isinstance(document["shapes"], list):
         raise FileFormatError(f"{path}: shapes must be a list")
     image_data = document.get("imageData")
@@ -278,33 +295,31 @@ def read_image(path: str | os.PathLike, annotation: Annotation) -> NDArray:
     ------
     FileFormatError
         If there is no image, it cannot be decoded, or its size differs from
-        imageWidth × imageHeight.
+        imageWidth × imageHeight (checked before its pixels are decoded).
     """
     path = Path(path)
     image_file = path.parent / annotation.image_path
     try:
         if image_file.is_file():
-            source = str(image_file)
-            with Image.open(image_file) as image:
-                rgb = np.array(image.convert("RGB"))
+            source, opened = str(image_file), image_file
         elif annotation.image_data is not None:
             source = f"the imageData of {path}"
-            raw = base64.b64decode(annotation.image_data, validate=True)
-            with Image.open(io.BytesIO(raw)) as image:
-                rgb = np.array(image.convert("RGB"))
+            opened = io.BytesIO(base64.b64decode(annotation.image_data, validate=True))
         else:
             raise FileFormatError(
                 f"{path}: image {image_file} does not exist and the file has no imageData"
             )
-    except (OSError, UnidentifiedImageError, binascii.Error, ValueError) as error:
+        with Image.open(opened) as image:
+            if image.size != (annotation.width, annotation.height):
+                raise FileFormatError(
+                    f"{path}: imageWidth × imageHeight is {annotation.width} × "
+                    f"{annotation.height}, but {source} is {image.size[0]} × {image.size[1]} px"
+                )
+            rgb = np.array(image.convert("RGB"))
+    except _IMAGE_ERRORS as error:
         if isinstance(error, FileFormatError):
             raise
-        raise FileFormatError(f"{path}: cannot decode the image: {error}") from error
-    if rgb.shape[:2] != (annotation.height, annotation.width):
-        raise FileFormatError(
-            f"{path}: imageWidth × imageHeight is {annotation.width} × {annotation.height}, "
-            f"but {source} is {rgb.shape[1]} × {rgb.shape[0]} px"
-        )
+        raise FileFormatError(f"{path}: cannot decode the image: {error!r}") from error
     return rgb
 
 

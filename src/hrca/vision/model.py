@@ -42,6 +42,7 @@ from torchvision.ops.feature_pyramid_network import LastLevelMaxPool
 from hrca.errors import FileFormatError, InvalidInputError
 from hrca.files import atomic_write, write_error
 from hrca.jsonfile import read_json, write_json
+from hrca.validation import float_in, positive_float, positive_int
 
 log = logging.getLogger(__name__)
 
@@ -49,6 +50,19 @@ MODEL_FORMAT, MODEL_VERSION = "hrca.vision.model", 1
 ARCHITECTURES = ("mobilenet_v3_fpn", "efficientnet_lite0_fpn", "resnet50_fpn")
 #: The shipped light model (weights; the sidecar has the same stem and .json).
 SHIPPED_MODEL = Path(__file__).parent / "assets" / "holes_mobilenet_v3.safetensors"
+
+
+#: The fields of `ModelConfig` that are integers > 0.
+_POSITIVE_INTS = (
+    "min_size",
+    "max_size",
+    "fpn_channels",
+    "box_representation",
+    "mask_channels",
+    "mask_layers",
+    "box_samples",
+    "detections_per_image",
+)
 
 
 @dataclass(frozen=True)
@@ -104,15 +118,26 @@ class ModelConfig:
             raise InvalidInputError(
                 f"architecture must be one of {list(ARCHITECTURES)}, got {self.architecture!r}"
             )
+        for name in _POSITIVE_INTS:
+            positive_int(name, getattr(self, name))
+        float_in("box_nms", self.box_nms, 0.0, 1.0, low_open=True)
+        float_in("min_score", self.min_score, 0.0, 1.0)
         levels = 5 if self.architecture == "resnet50_fpn" else 4
-        sizes = tuple(tuple(int(s) for s in level) for level in self.anchor_sizes)
-        if len(sizes) != levels or len({len(level) for level in sizes}) != 1:
+        try:
+            sizes = tuple(
+                tuple(positive_int("anchor_sizes", s) for s in level) for level in self.anchor_sizes
+            )
+            ratios = tuple(positive_float("aspect_ratios", a) for a in self.aspect_ratios)
+        except TypeError:
+            sizes, ratios = (), ()
+        if len(sizes) != levels or len({len(level) for level in sizes}) != 1 or not ratios:
             raise InvalidInputError(
-                f"{self.architecture} needs {levels} levels of anchor sizes with the same "
-                f"count each, got {self.anchor_sizes}"
+                f"{self.architecture} needs {levels} levels of anchor sizes [px] with the same "
+                f"count each and one aspect ratio or more, got anchor_sizes "
+                f"{self.anchor_sizes!r}, aspect_ratios {self.aspect_ratios!r}"
             )
         object.__setattr__(self, "anchor_sizes", sizes)
-        object.__setattr__(self, "aspect_ratios", tuple(float(a) for a in self.aspect_ratios))
+        object.__setattr__(self, "aspect_ratios", ratios)
 
     @classmethod
     def resnet50(cls) -> ModelConfig:
@@ -129,7 +154,8 @@ class ModelConfig:
 
     @classmethod
     def from_dict(cls, document: dict[str, Any]) -> ModelConfig:
-        """Inverse of `to_dict`; raises InvalidInputError or TypeError on bad content."""
+        """Inverse of `to_dict`; raises InvalidInputError (a bad value) or TypeError (a missing
+        or unknown field, or no dict) on bad content."""
         return cls(**document)
 
 
@@ -297,15 +323,53 @@ def save_model(
             save_file(state, str(temporary), metadata={"format": MODEL_FORMAT})
         except OSError as error:
             raise write_error(path, error) from error
+    write_model_sidecar(path, config, training)
+    return path
+
+
+def write_model_sidecar(
+    path: str | os.PathLike, config: ModelConfig, training: dict[str, Any] | None = None
+) -> Path:
+    """Write the JSON sidecar of the weights at `path` (same stem, .json); returns its path.
+
+    ``{"format": "hrca.vision.model", "version": 1, "weights": NAME.safetensors,
+    "config": {...}, "training": {...}}``.
+    """
+    weights = Path(path).with_suffix(".safetensors")
+    sidecar = weights.with_suffix(".json")
     document = {
         "format": MODEL_FORMAT,
         "version": MODEL_VERSION,
-        "weights": path.name,
+        "weights": weights.name,
         "config": config.to_dict(),
         "training": training or {},
     }
-    write_json(path.with_suffix(".json"), document)
-    return path
+    write_json(sidecar, document)
+    return sidecar
+
+
+def read_model_sidecar(sidecar: str | os.PathLike) -> tuple[ModelConfig, dict[str, Any]]:
+    """The model config and the training record of a sidecar written by `write_model_sidecar`.
+
+    Raises
+    ------
+    FileNotFoundError
+        If there is no such file.
+    FileFormatError
+        If it is not JSON, of another format or version, or its config or training record is
+        bad (the message names the field).
+    """
+    document = read_json(sidecar, MODEL_FORMAT, {MODEL_VERSION})
+    try:
+        config = ModelConfig.from_dict(document["config"])
+    except (KeyError, TypeError, InvalidInputError) as error:
+        raise FileFormatError(f"{sidecar}: bad model config: {error}") from error
+    training = document.get("training", {})
+    if not isinstance(training, dict):
+        raise FileFormatError(
+            f"{sidecar}: training must be a JSON object, got {type(training).__name__}"
+        )
+    return config, training
 
 
 @dataclass(frozen=True, eq=False)
@@ -334,11 +398,7 @@ def load_model(path: str | os.PathLike) -> LoadedModel:
         raise FileNotFoundError(f"no model weights file {path}")
     if not sidecar.is_file():
         raise FileNotFoundError(f"the model {path} has no sidecar {sidecar.name} beside it")
-    document = read_json(sidecar, MODEL_FORMAT, {MODEL_VERSION})
-    try:
-        config = ModelConfig.from_dict(document["config"])
-    except (KeyError, TypeError, InvalidInputError) as error:
-        raise FileFormatError(f"{sidecar}: bad model config: {error}") from error
+    config, training = read_model_sidecar(sidecar)
     model = build_model(config)
     try:
         state = load_file(str(path))
@@ -359,7 +419,7 @@ def load_model(path: str | os.PathLike) -> LoadedModel:
             )
     model.load_state_dict({k: v.to(reference[k].dtype) for k, v in state.items()})
     model.eval()
-    return LoadedModel(model, config, dict(document.get("training", {})))
+    return LoadedModel(model, config, training)
 
 
 def load_init(model: torch.nn.Module, path: str | os.PathLike, prefix: str = "") -> int:
