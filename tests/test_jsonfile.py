@@ -105,3 +105,13 @@ def test_write_errors_name_the_target_never_the_temporary(tmp_path, monkeypatch)
     assert error.value.errno == 21
     assert ".tmp" not in str(error.value)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["file"]
+
+
+@pytest.mark.parametrize("version", ["{}", "[1]", "true", '"1"', "1.0"])
+def test_a_version_of_another_type_is_a_format_error(tmp_path, version):
+    # Found by fuzz/model_sidecar.py: a dict version raised TypeError (unhashable), and
+    # `true` passed as version 1.
+    path = tmp_path / "e.json"
+    path.write_text(f'{{"format": "x", "version": {version}}}')
+    with pytest.raises(FileFormatError, match=r"e\.json has version .* this hrca reads \[1\]"):
+        read_json(path, "x", {1})

@@ -1,5 +1,6 @@
 """The demonstration file: round trip, crash safety, clear errors, readable with plain h5py."""
 
+import ctypes
 import os
 import shutil
 import stat
@@ -465,3 +466,28 @@ def test_quaternions_off_by_float_drift_are_normalised_with_a_warning(tmp_path, 
         demo = read_demonstration(path)
     np.testing.assert_allclose(demo.quaternions[2], [1.0, 0.0, 0.0, 0.0], rtol=0, atol=1e-15)
     assert "T_base_tool_quaternion: normalised 1 quaternion(s)" in caplog.text
+
+
+def test_a_damaged_copy_of_an_unfinished_recording_is_refused_at_once(tmp_path, rng):
+    # Found by fuzz/demonstration.py: a file whose writer died opens only as a SWMR reader,
+    # which retried a metadata block with a bad checksum 100 times with growing waits.
+    with writer(tmp_path / "live.h5", flush_every=10) as rec:
+        record(rec, samples(rng, 20))
+        data = bytearray(rec.partial_path.read_bytes())  # the writer's flag still set
+    header = data.index(b"OHDR")  # the first object header (v2: checksummed)
+    data[header + 6] ^= 0xFF
+    (tmp_path / "damaged.h5").write_bytes(data)
+    with pytest.raises(FileFormatError, match=r"damaged\.h5.*checksum"):
+        read_demonstration(tmp_path / "damaged.h5")
+
+
+def test_the_swmr_reader_tries_each_metadata_read_twice():
+    from hrca.recording import _SWMR_READ_ATTEMPTS, _loaded_hdf5, _swmr_file_access
+
+    library = _loaded_hdf5()
+    assert library is not None, "h5py's libhdf5 is not found in /proc/self/maps"
+    get_attempts = library.H5Pget_metadata_read_attempts
+    get_attempts.argtypes = [ctypes.c_int64, ctypes.POINTER(ctypes.c_uint)]
+    attempts = ctypes.c_uint(0)
+    assert get_attempts(_swmr_file_access().id, ctypes.byref(attempts)) >= 0
+    assert attempts.value == _SWMR_READ_ATTEMPTS == 2

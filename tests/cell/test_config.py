@@ -296,3 +296,11 @@ def test_bad_fields_are_named(tmp_path, old, new, message):
 def test_a_missing_file():
     with pytest.raises(FileFormatError, match="cannot read the cell file"):
         load_cell_config("/nonexistent/cell.toml")
+
+
+def test_a_cell_file_that_is_not_utf8_is_a_format_error(tmp_path):
+    # Found by fuzz/cell_file.py: a byte that is no UTF-8 raised UnicodeDecodeError.
+    path = tmp_path / "cell.toml"
+    path.write_bytes(EXAMPLE.read_bytes().replace(b"192.168.0.20", b"192.168.\xa1.20"))
+    with pytest.raises(FileFormatError, match=r"cell\.toml: not UTF-8 text.*0xa1"):
+        load_cell_config(path)

@@ -4,6 +4,8 @@ grouped by group_id, image checks and clear errors for broken files."""
 import base64
 import io
 import json
+import struct
+import zlib
 
 import numpy as np
 import pytest
@@ -135,7 +137,10 @@ def test_a_corrupt_image_is_a_clear_error(tmp_path, annotation):
         ("{not json", "not a valid JSON"),
         ("[1, 2]", "JSON object"),
         ('{"shapes": []}', "no field 'imagePath'"),
-        ('{"shapes": [], "imagePath": "a.png", "imageHeight": 0, "imageWidth": 4}', "positive"),
+        (
+            '{"shapes": [], "imagePath": "a.png", "imageHeight": 0, "imageWidth": 4}',
+            r"in \[1, 8192\]",
+        ),
         (
             '{"shapes": [{"label": "hole", "points": [[0, 0], [1, 1]], "shape_type": "polygon"}],'
             ' "imagePath": "a.png", "imageHeight": 4, "imageWidth": 4}',
@@ -185,3 +190,42 @@ def test_shapes_that_cover_no_pixel_are_left_out_with_a_warning(tmp_path, caplog
         f"{path}: shape 4 ('hole') lies entirely outside the 64 × 48 px image: it is left out",
     ]
     assert [instance.group_id for instance in annotation.instances()] == [0]
+
+
+def test_a_broken_embedded_png_is_a_clear_error(tmp_path):
+    # Found by fuzz/labelme.py: PIL raises SyntaxError on a corrupt chunk, which escaped.
+    buffer = io.BytesIO()
+    Image.fromarray(np.full((8, 10, 3), 7, dtype=np.uint8)).save(buffer, format="PNG")
+    png = bytearray(buffer.getvalue())
+    at = png.index(b"IDAT") - 4  # the chunk's length: 1 byte, so PIL reads garbage as a chunk
+    png[at : at + 4] = struct.pack(">I", 1)
+    annotation = Annotation("missing.png", 10, 8, (), base64.b64encode(png).decode("ascii"))
+    write_labelme(tmp_path / "a.json", annotation)
+    with pytest.raises(FileFormatError, match=r"a\.json: cannot decode the image"):
+        read_image(tmp_path / "a.json", read_labelme(tmp_path / "a.json"))
+
+
+def test_an_image_size_beyond_8k_is_refused_before_any_mask_is_made(tmp_path):
+    # Found by fuzz/labelme.py: imageWidth 10^12 made numpy refuse the mask (ValueError).
+    document = {
+        "shapes": [{"label": "hole", "points": [[0, 0], [9, 0], [9, 9]]}],
+        "imagePath": "a.png",
+        "imageHeight": 4,
+        "imageWidth": 10**12,
+    }
+    path = tmp_path / "huge.json"
+    path.write_text(json.dumps(document))
+    with pytest.raises(FileFormatError, match=r"imageWidth must be an integer in \[1, 8192\]"):
+        read_labelme(path)
+
+
+def test_the_image_size_is_checked_before_its_pixels_are_decoded(tmp_path, annotation):
+    # A PNG whose header says 9000 × 9000 px: decoding its pixels would take 243 MB.
+    buffer = io.BytesIO()
+    Image.new("RGB", (64, 48)).save(buffer, format="PNG")
+    png = bytearray(buffer.getvalue())
+    png[16:24] = struct.pack(">II", 9000, 9000)
+    png[29:33] = struct.pack(">I", zlib.crc32(png[12:29]))
+    (tmp_path / "frame.png").write_bytes(png)
+    with pytest.raises(FileFormatError, match=r"64 × 48.*9000 × 9000"):
+        read_image(tmp_path / "frame.json", annotation)

@@ -21,8 +21,10 @@ from hrca.vision.model import (
     load_model,
     parameter_count,
     paste_masks,
+    read_model_sidecar,
     save_model,
     shipped_model,
+    write_model_sidecar,
 )
 from hrca.vision.synthesis import SynthConfig, synthesize
 from hrca.vision.train import TrainConfig, train
@@ -220,3 +222,38 @@ def test_the_shipped_model_finds_every_hole_in_unseen_scenes(tmp_path):
     assert scores.holes == 36
     assert scores.recall >= 0.99
     assert scores.mean_iou >= 0.85
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        ({"box_nms": 5.3}, r"box_nms must be a finite number in \(0, 1\], got 5\.3"),
+        ({"min_score": -0.5}, r"min_score must be a finite number in \[0, 1\]"),
+        ({"min_size": "480"}, r"min_size must be an integer > 0, got '480'"),
+        ({"mask_layers": 0}, r"mask_layers must be an integer > 0, got 0"),
+        ({"anchor_sizes": [["a"], [1], [2], [3]]}, r"anchor_sizes must be an integer > 0"),
+        ({"anchor_sizes": 12}, r"needs 4 levels of anchor sizes"),
+        ({"aspect_ratios": []}, r"one aspect ratio or more"),
+        ({"aspect_ratios": [-1.0]}, r"aspect_ratios must be a finite number > 0"),
+        ({"colour": 1}, r"unexpected keyword argument 'colour'"),
+    ],
+)
+def test_a_sidecar_with_a_bad_config_field_is_refused_naming_it(tmp_path, change, message):
+    # Found by fuzz/model_sidecar.py: box_nms 5.3 was accepted, min_size "480" reached torch.
+    sidecar = write_model_sidecar(tmp_path / "m.safetensors", ModelConfig())
+    document = json.loads(sidecar.read_text())
+    document["config"].update(change)
+    sidecar.write_text(json.dumps(document))
+    with pytest.raises(FileFormatError, match=rf"m\.json: bad model config: .*{message}"):
+        read_model_sidecar(sidecar)
+
+
+def test_a_sidecar_round_trips_and_its_training_record_must_be_an_object(tmp_path):
+    config = ModelConfig.resnet50()
+    sidecar = write_model_sidecar(tmp_path / "r.safetensors", config, {"epochs": 2})
+    assert sidecar.name == "r.json"
+    assert read_model_sidecar(sidecar) == (config, {"epochs": 2})
+    document = json.loads(sidecar.read_text()) | {"training": [1, 2]}
+    sidecar.write_text(json.dumps(document))
+    with pytest.raises(FileFormatError, match="r.json: training must be a JSON object, got list"):
+        read_model_sidecar(sidecar)
