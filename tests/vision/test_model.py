@@ -255,5 +255,5 @@ def test_a_sidecar_round_trips_and_its_training_record_must_be_an_object(tmp_pat
     assert read_model_sidecar(sidecar) == (config, {"epochs": 2})
     document = json.loads(sidecar.read_text()) | {"training": [1, 2]}
     sidecar.write_text(json.dumps(document))
-    with pytest.raises(FileFormatError, match="r.json: training must be a JSON object, got list"):
+    with pytest.raises(FileFormatError, match=r"r\.json: training must be a JSON object, got list"):
         read_model_sidecar(sidecar)
