@@ -155,6 +155,12 @@ def cell_file() -> dict[str, bytes]:
     minimal = b"""version = 1
 [robot]
 host = "127.0.0.1"
+controller = "CR800"
+max_step_m = 0.001
+max_step_rad = 0.01
+max_joint_step_rad = 0.01
+max_lost = 5
+joint_limits_deg = [[-240, 240], [-148, 148], [-150, 150], [-200, 200], [-120, 120], [-360, 360]]
 [force_torque]
 kind = "netft"
 host = "127.0.0.1"

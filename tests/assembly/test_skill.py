@@ -93,3 +93,12 @@ def test_a_version_1_skill_file_is_still_read(skill, tmp_path):
     (tmp_path / "old.json").write_text(json.dumps(document))
     again = Skill.load(tmp_path / "old.json")
     assert again.T_hole_tool.distance(skill.T_hole_tool) == pytest.approx((0.0, 0.0), abs=1e-12)
+
+
+@pytest.mark.parametrize("source", [[[]], "demo.h5", 3])
+def test_a_skill_file_whose_source_is_no_object_is_refused(skill, tmp_path, source):
+    # Found by tests/test_reader_properties.py: source [[]] raised ValueError from dict().
+    path = tmp_path / "skill.json"
+    path.write_text(json.dumps(skill.to_dict() | {"source": source}))
+    with pytest.raises(FileFormatError, match=r"skill\.json: skill source must be a JSON object"):
+        Skill.load(path)

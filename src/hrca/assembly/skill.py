@@ -240,11 +240,10 @@ class Skill(JsonDocument):
         name = "T_hole_ee" if document.get("version") == 1 else "T_hole_tool"
         end = document[name]
         quaternion = unit_quaternions(f"{name}.quaternion_wxyz", end["quaternion_wxyz"])
-        return cls(
-            PoseDMP.from_dict(document["dmp"]),
-            Pose(end["position"], quaternion),
-            document.get("source", {}),
-        )
+        source = document.get("source", {})
+        if not isinstance(source, dict):
+            raise InvalidInputError(f"skill source must be a JSON object, got {source!r}")
+        return cls(PoseDMP.from_dict(document["dmp"]), Pose(end["position"], quaternion), source)
 
 
 def _moving_span(times: NDArray, positions: NDArray) -> slice:
