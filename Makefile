@@ -6,7 +6,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup system browser demo test lint bench lasa clean
+.PHONY: setup system browser demo test lint bench fuzz lasa clean
 
 setup: system $(STAMP)
 
@@ -59,6 +59,14 @@ bench: setup
 	$(BIN)/python benchmarks/ktc_step.py
 	$(BIN)/python benchmarks/vision_speed.py
 	$(BIN)/python benchmarks/localization_accuracy.py
+
+# Fuzz the readers of untrusted bytes and files (fuzz/, atheris), FUZZ_TIME seconds per target,
+# one target after another; prints each one's executions, seconds, corpus size and crashes.
+FUZZ_TIME ?= 120
+
+fuzz: setup
+	$(BIN)/python -m pip install --quiet -e '.[test,lasa,panel,rerun,fuzz]'
+	$(BIN)/python fuzz/run_all.py --time $(FUZZ_TIME)
 
 lasa: setup
 	$(BIN)/hrca lasa

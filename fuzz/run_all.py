@@ -3,8 +3,8 @@ the seconds, the corpus size and the crashes (``make fuzz``).
 
 ``python fuzz/run_all.py [--time SECONDS] [target ...]``. Each target runs in its own process
 (``python fuzz/<target>.py -max_total_time=SECONDS``) on ``fuzz/corpus/<target>/``; a crash
-leaves its input in ``fuzz/crashes/<target>-crash-<sha1>`` and its log beside it
-(``fuzz/crashes/<target>.log``). Exits 1 if a target crashed.
+or a timeout leaves its input in ``fuzz/crashes/<target>-{crash,timeout,oom}-<sha1>`` and the
+log in ``fuzz/crashes/<target>.log``. Exits 1 if a target crashed or timed out.
 """
 
 from __future__ import annotations
@@ -28,36 +28,50 @@ TARGETS = (
 )
 #: libFuzzer options of every run: an input slower than 10 s or a process above 2 GiB is a bug.
 OPTIONS = ("-timeout=10", "-rss_limit_mb=2048", "-print_final_stats=1")
+#: Restarts of a target after a crash or a timeout, within its time.
+RESTARTS = 5
 
 
 def run(target: str, seconds: int) -> dict:
-    """Fuzz `target` for `seconds`; its executions, seconds, corpus size and crash files."""
+    """Fuzz `target` for `seconds`: its executions, seconds, corpus size and crash files.
+
+    libFuzzer stops at the first crash or timeout; the target is started again on its corpus
+    for the time left (at most `RESTARTS` times), so one finding does not end the run.
+    """
     crashes = FUZZ_DIR / "crashes"
     crashes.mkdir(exist_ok=True)
-    before = set(crashes.glob(f"{target}-*"))
-    command = [
-        sys.executable,
-        str(FUZZ_DIR / f"{target}.py"),
-        f"-max_total_time={seconds}",
-        f"-artifact_prefix={crashes}/{target}-",
-        *OPTIONS,
-    ]
+    before = set(crashes.glob(f"{target}-*-*"))
+    executions, logs, returncodes = 0, [], []
     start = time.monotonic()
-    result = subprocess.run(command, capture_output=True, text=True, errors="replace")
-    elapsed = time.monotonic() - start
-    log = result.stdout + result.stderr
-    (crashes / f"{target}.log").write_text(log)
-    runs = re.findall(r"stat::number_of_executed_units:\s*(\d+)", log) or re.findall(
-        r"^#(\d+)\s", log, re.MULTILINE
-    )
-    found = sorted(set(crashes.glob(f"{target}-*")) - before)
+    for _ in range(RESTARTS + 1):
+        left = seconds - (time.monotonic() - start)
+        if left < 1:
+            break
+        command = [
+            sys.executable,
+            str(FUZZ_DIR / f"{target}.py"),
+            f"-max_total_time={int(left)}",
+            f"-artifact_prefix={crashes}/{target}-",
+            *OPTIONS,
+        ]
+        result = subprocess.run(command, capture_output=True, text=True, errors="replace")
+        log = result.stdout + result.stderr
+        logs.append(log)
+        runs = re.findall(r"stat::number_of_executed_units:\s*(\d+)", log) or re.findall(
+            r"^#(\d+)\s", log, re.MULTILINE
+        )
+        executions += int(runs[-1]) if runs else 0
+        returncodes.append(result.returncode)
+        if result.returncode == 0:
+            break
+    (crashes / f"{target}.log").write_text("\n".join(logs))
     return {
         "target": target,
-        "executions": int(runs[-1]) if runs else 0,
-        "seconds": elapsed,
+        "executions": executions,
+        "seconds": time.monotonic() - start,
         "corpus": sum(1 for _ in (FUZZ_DIR / "corpus" / target).iterdir()),
-        "crashes": found,
-        "returncode": result.returncode,
+        "crashes": sorted(set(crashes.glob(f"{target}-*-*")) - before),
+        "returncode": max(returncodes, key=abs),
     }
 
 
