@@ -78,11 +78,14 @@ def run(target: str, seconds: int) -> dict:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--time", type=int, default=120, help="seconds per target")
-    parser.add_argument("targets", nargs="*", default=TARGETS, choices=TARGETS)
+    parser.add_argument("targets", nargs="*", help=f"of {', '.join(TARGETS)} (default: all)")
     options = parser.parse_args()
+    unknown = sorted(set(options.targets) - set(TARGETS))
+    if unknown:
+        parser.error(f"no such target {', '.join(unknown)}; the targets are {', '.join(TARGETS)}")
     print(f"{'target':<15} {'executions':>11} {'seconds':>8} {'corpus':>7}  crashes")
     failed = False
-    for target in options.targets:
+    for target in options.targets or TARGETS:
         r = run(target, options.time)
         crashed = r["crashes"] or r["returncode"] != 0
         failed |= bool(crashed)
