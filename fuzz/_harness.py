@@ -2,14 +2,17 @@
 
 A target is ``python fuzz/<target>.py [libFuzzer options] [corpus folders]``; without a corpus
 folder it fuzzes ``fuzz/corpus/<target>/``, written first from hrca's own writers
-(`seeds.write_seeds`) when empty. An exception that escapes the target's `one_input` is a crash:
-libFuzzer saves the input (``crash-<sha1>``) and stops.
+(`seeds.write_seeds`) when empty. An exception that escapes the target's `one_input` is a crash
+(a RuntimeWarning too, as in the test suite): libFuzzer saves the input (``crash-<sha1>``) and
+stops.
 """
 
 from __future__ import annotations
 
+import logging
 import sys
 import tempfile
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 
@@ -28,6 +31,8 @@ def fuzz(target: str, one_input: Callable[[bytes], None]) -> None:
     """Run libFuzzer on `one_input` with the command line's options (and `target`'s corpus)."""
     from seeds import write_seeds
 
+    warnings.simplefilter("error", RuntimeWarning)  # as the test suite: an overflow is a bug
+    logging.disable(logging.WARNING)  # the readers log what they leave out of each input
     args = list(sys.argv)
     if not any(not arg.startswith("-") for arg in args[1:]):
         corpus = CORPUS_DIR / target

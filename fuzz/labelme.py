@@ -7,7 +7,6 @@ scratch file, so `read_image` decodes the embedded ``imageData``.
 
 import contextlib
 import sys
-import warnings
 
 import atheris
 from _harness import fuzz, scratch_file
@@ -36,6 +35,5 @@ def one_input(data: bytes) -> None:
 
 
 if __name__ == "__main__":
-    warnings.simplefilter("ignore")  # read_labelme logs shapes it leaves out
     fuzz("labelme", one_input)
     sys.exit(0)

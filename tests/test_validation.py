@@ -86,3 +86,12 @@ def test_float_in_checks_the_interval_and_finiteness():
         with pytest.raises(InvalidInputError) as error:
             float_in("d", value, 0.0, 600.0, low_open=True)
         assert str(error.value) == f"d must be a finite number in (0, 600], got {value!r}"
+
+
+def test_a_quaternion_too_large_to_square_is_refused_without_overflow():
+    # Found by fuzz/demonstration.py: 1e200 in a file's quaternion overflowed the norm
+    # (a RuntimeWarning) before it was refused.
+    from hrca.validation import unit_quaternions
+
+    with pytest.raises(InvalidInputError, match=r"q\[1\] must be a unit quaternion.*norm inf"):
+        unit_quaternions("q", [[1.0, 0.0, 0.0, 0.0], [1e200, 0.0, 0.0, 0.0]])

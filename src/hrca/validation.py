@@ -122,7 +122,8 @@ def unit_quaternions(name: str, value: ArrayLike) -> NDArray:
     q = finite_array(name, value)
     if q.ndim == 0 or q.shape[-1] != 4:
         raise InvalidInputError(f"{name} must have shape (..., 4) (w, x, y, z), got {q.shape}")
-    norm = np.linalg.norm(q, axis=-1)
+    with np.errstate(over="ignore"):  # |q| beyond 1e154: the norm is inf, and refused below
+        norm = np.linalg.norm(q, axis=-1)
     off = np.abs(norm - 1.0)
     if off.size and off.max() > QUATERNION_NORM_TOLERANCE:
         first = int(np.argmax(off.reshape(-1) > QUATERNION_NORM_TOLERANCE))

@@ -102,3 +102,13 @@ def test_a_skill_file_whose_source_is_no_object_is_refused(skill, tmp_path, sour
     path.write_text(json.dumps(skill.to_dict() | {"source": source}))
     with pytest.raises(FileFormatError, match=r"skill\.json: skill source must be a JSON object"):
         Skill.load(path)
+
+
+def test_a_skill_file_with_a_decay_that_overflows_is_refused(skill, tmp_path):
+    # Found by tests/test_reader_properties.py: RuntimeWarning (overflow in exp) on loading.
+    document = skill.to_dict()
+    document["dmp"]["orientation"]["settings"]["alpha_s"] = 355
+    path = tmp_path / "skill.json"
+    path.write_text(json.dumps(document))
+    with pytest.raises(FileFormatError, match=r"skill\.json: alpha_s must be at most 100"):
+        Skill.load(path)

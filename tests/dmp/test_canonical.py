@@ -42,3 +42,13 @@ def test_settings_take_numpy_numbers_and_refuse_booleans():
     assert isinstance(settings.n_basis, int)
     with pytest.raises(InvalidInputError, match="alpha_z must be a finite number"):
         DMPSettings(alpha_z=True)
+
+
+@pytest.mark.parametrize("alpha_s", [355.0, 1e300])
+def test_a_decay_beyond_the_float64_phases_is_refused(alpha_s):
+    # Found by tests/test_reader_properties.py: alpha_s 355 in a skill file overflowed exp().
+    from hrca.dmp import DMPSettings
+
+    DMPSettings(n_basis=6, alpha_s=100.0)
+    with pytest.raises(InvalidInputError, match=r"alpha_s must be at most 100"):
+        DMPSettings(n_basis=6, alpha_s=alpha_s)

@@ -8,6 +8,10 @@ from typing import Any
 
 from hrca.errors import InvalidInputError
 
+#: Largest decay of the canonical system: the phases of the basis centres, exp(−α_s · t/τ) from
+#: two spacings before the movement to two after it, stay finite and non-zero in float64.
+MAX_ALPHA_S = 100.0
+
 
 @dataclass(frozen=True)
 class DMPSettings:
@@ -22,7 +26,8 @@ class DMPSettings:
         Spring-damper gains of the transformation system
         ``τ ż = α_z (β_z (g − y) − z) + f``; ``beta_z = alpha_z / 4`` is critically damped.
     alpha_s : float
-        Decay of the canonical system ``τ ṡ = −α_s s``; the phase is ``exp(−α_s)`` at ``t = τ``.
+        Decay of the canonical system ``τ ṡ = −α_s s``; the phase is ``exp(−α_s)`` at ``t = τ``
+        (at most `MAX_ALPHA_S`).
     width : float
         Standard deviation of each basis function in units of the spacing of the centres
         (centres are evenly spaced in time, from two spacings before the movement to two
@@ -53,6 +58,11 @@ class DMPSettings:
             if not is_real(value) or not 0 < value < float("inf"):
                 raise InvalidInputError(f"{name} must be a finite number > 0, got {value!r}")
             object.__setattr__(self, name, float(value))
+        if self.alpha_s > MAX_ALPHA_S:
+            raise InvalidInputError(
+                f"alpha_s must be at most {MAX_ALPHA_S:g} (the phase at t = τ is exp(−alpha_s)), "
+                f"got {self.alpha_s!r}"
+            )
         if not is_real(self.regularization) or not 0 <= self.regularization < 1:
             raise InvalidInputError(
                 f"regularization must be a number in [0, 1), got {self.regularization!r}"
