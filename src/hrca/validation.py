@@ -74,6 +74,19 @@ def positive_float(name: str, value: float) -> float:
     return number
 
 
+def positive_int(name: str, value: int) -> int:
+    """Return `value`, checking that it is an integer > 0 (a bool is not).
+
+    Raises
+    ------
+    InvalidInputError
+        If it is not (the message names `name`).
+    """
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value <= 0:
+        raise InvalidInputError(f"{name} must be an integer > 0, got {value!r}")
+    return int(value)
+
+
 def float_in(name: str, value: float, low: float, high: float, low_open: bool = False) -> float:
     """Return `value` as a float, checking that it is a finite real number in [low, high].
 
@@ -109,7 +122,8 @@ def unit_quaternions(name: str, value: ArrayLike) -> NDArray:
     q = finite_array(name, value)
     if q.ndim == 0 or q.shape[-1] != 4:
         raise InvalidInputError(f"{name} must have shape (..., 4) (w, x, y, z), got {q.shape}")
-    norm = np.linalg.norm(q, axis=-1)
+    with np.errstate(over="ignore"):  # |q| beyond 1e154: the norm is inf, and refused below
+        norm = np.linalg.norm(q, axis=-1)
     off = np.abs(norm - 1.0)
     if off.size and off.max() > QUATERNION_NORM_TOLERANCE:
         first = int(np.argmax(off.reshape(-1) > QUATERNION_NORM_TOLERANCE))
