@@ -292,7 +292,9 @@ def test_appending_after_close_is_a_clear_error(tmp_path):
 
 
 def test_bad_configuration_and_existing_file_are_refused(tmp_path):
-    with pytest.raises(InvalidInputError, match=r"controller must be one of \['ktc', 'native'\]"):
+    with pytest.raises(
+        InvalidInputError, match=r"controller must be one of \['ktc', 'native', 'scripted'\]"
+    ):
         writer(tmp_path / "a.h5", controller="teach")
     with pytest.raises(InvalidInputError, match=r"gains\['k'\] holds NaN"):
         writer(tmp_path / "b.h5", gains={"k": float("nan")})
