@@ -78,7 +78,7 @@ soak: setup
 	@$(BIN)/hrca twin-server --config configs/twin-cell.toml > /tmp/hrca-soak-server.log 2>&1 & \
 	server=$$!; sleep 10; \
 	$(BIN)/hrca experiment soak --config configs/twin-cell.toml --minutes $(SOAK_MINUTES) \
-		--out out/soak; status=$$?; kill -INT $$server; wait $$server; exit $$status
+		--out out/soak; status=$$?; kill -TERM $$server; wait $$server; exit $$status
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .ruff_cache
