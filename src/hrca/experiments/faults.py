@@ -123,17 +123,17 @@ def run_case(
             hold = held[0].end - held[0].start if held else None
     except HrcaError as raised:
         error, succeeded = raised, False
-    monitor = monitors[0]
+    monitor = monitors[0] if monitors else None  # None: it failed before the session began
     return {
         "fault": fault,
         "session": session,
         "outcome": "success" if succeeded else "failed",
         "message": str(error) if error is not None else watch.message,
-        "unsafe_commands": monitor.unsafe_commands,
-        "max_tool_speed_mps": monitor.max_tool_speed_mps,
-        "max_step_m": monitor.max_step_m,
+        "unsafe_commands": 0 if monitor is None else monitor.unsafe_commands,
+        "max_tool_speed_mps": 0.0 if monitor is None else monitor.max_tool_speed_mps,
+        "max_step_m": 0.0 if monitor is None else monitor.max_step_m,
         "samples_lost": _lost(out, watch.samples) if session == "teaching" else 0,
-        "held": succeeded or monitor.holding,
+        "held": succeeded or monitor is None or monitor.holding,
         "hold_s": hold,
     }
 
