@@ -13,6 +13,15 @@ from hrca.devices.config_table import ConfigTable
 from hrca.hardware.pedal import EvdevPedal
 
 
+def key_and_debounce(table: ConfigTable) -> tuple[str, float]:
+    """A ``[pedal]`` table's ``key`` (an evdev key name, ``"KEY_B"`` by default) and
+    ``debounce_s`` [s] (0.05 by default, at most 1), as every pedal kind reads them."""
+    key = table.text("key", "KEY_B")
+    if not key.startswith(("KEY_", "BTN_")):
+        raise table.error("key", "an evdev key name such as 'KEY_B'", key)
+    return key, table.number("debounce_s", 0.05, maximum=1.0, why="[s]")
+
+
 @register
 @dataclass(frozen=True)
 class EvdevPedalConfig(DeviceConfig):
@@ -41,13 +50,11 @@ class EvdevPedalConfig(DeviceConfig):
     @classmethod
     def from_table(cls, table: ConfigTable) -> Self:
         """Read ``[pedal]`` (see configs/cell.example.toml)."""
-        key = table.text("key", "KEY_B")
-        if not key.startswith(("KEY_", "BTN_")):
-            raise table.error("key", "an evdev key name such as 'KEY_B'", key)
+        key, debounce = key_and_debounce(table)
         return cls(
             device=table.text("device"),
             key=key,
-            debounce=table.number("debounce_s", 0.05, maximum=1.0, why="[s]"),
+            debounce=debounce,
             grab=table.flag("grab", True),
         )
 

@@ -13,6 +13,7 @@ from hrca.devices.config import DeviceConfig, register
 from hrca.devices.config_table import ConfigTable
 from hrca.hardware.input_events import SocketEvents
 from hrca.hardware.pedal import EvdevPedal
+from hrca.hardware.pedal_config import key_and_debounce
 
 
 @register
@@ -43,14 +44,12 @@ class SocketPedalConfig(DeviceConfig):
     @classmethod
     def from_table(cls, table: ConfigTable) -> Self:
         """Read ``[pedal]`` with ``kind = "socket"`` (see configs/twin-cell.toml)."""
-        key = table.text("key", "KEY_B")
-        if not key.startswith(("KEY_", "BTN_")):
-            raise table.error("key", "an evdev key name such as 'KEY_B'", key)
+        key, debounce = key_and_debounce(table)
         return cls(
             host=table.text("host", "127.0.0.1"),
             port=table.integer("port"),
             key=key,
-            debounce=table.number("debounce_s", 0.05, maximum=1.0, why="[s]"),
+            debounce=debounce,
         )
 
     def describe(self) -> str:
