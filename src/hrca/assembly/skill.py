@@ -12,12 +12,15 @@ demonstrated angle).
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from hrca.assembly.activity import find_activity
+from hrca.assembly.alignment import Path, mean_path
 from hrca.dmp import PoseDMP
 from hrca.errors import InvalidInputError
 from hrca.files import refuse_same_file
@@ -26,8 +29,8 @@ from hrca.jsonfile import JsonDocument
 from hrca.recording import Demonstration
 from hrca.validation import unit_quaternions
 
-#: Tool speed [m/s] above which the demonstration counts as moving (for trimming the rests).
-MOVING_SPEED = 0.002
+#: Largest RMS spread [m] of several demonstrations' end poses (hole frame) learned as one.
+MAX_END_SPREAD = 0.005
 #: Rest kept before the first and after the last moving sample [s].
 REST_MARGIN = (0.1, 0.3)
 
@@ -136,32 +139,79 @@ class Skill(JsonDocument):
         """
         source = dict(source or {})
         if not demo.complete and not allow_incomplete:
-            name = f" {source['file']}" if "file" in source else ""
-            seconds = float(demo.times[-1] - demo.times[0]) if len(demo) else 0.0
-            raise InvalidInputError(
-                f"the demonstration{name} is incomplete (complete = 0: its recording never "
-                f"finished); it holds {len(demo)} samples, {seconds:.1f} s. Learn from it "
-                "only on purpose: allow_incomplete=True (hrca learn --allow-incomplete)"
-            )
-        if demo.hole is None:
-            raise InvalidInputError(
-                "the demonstration has no hole pose (T_base_hole); record it with "
-                "DemonstrationWriter(..., T_base_hole=...) or set_hole()"
-            )
-        keep = _moving_span(demo.times, demo.positions)
-        T_hole_base = demo.hole.inverse()
-        positions = T_hole_base.transform(demo.positions[keep])
-        quaternions = quat_multiply(T_hole_base.quaternion, demo.quaternions[keep])
-        times = demo.times[keep] - demo.times[keep][0]
-        dmp = PoseDMP.fit(times, positions, quaternions, n_basis=n_basis)
+            _refuse_incomplete(demo, f" {source['file']}" if "file" in source else "")
+        path = _in_hole_frame(demo)
+        dmp = PoseDMP.fit(path.times, path.positions, path.quaternions, n_basis=n_basis)
         info = {
             "robot": demo.metadata.get("robot", ""),
             "controller": demo.metadata.get("controller", ""),
-            "duration_s": float(times[-1]),
-            "samples": int(times.size),
+            "duration_s": float(path.times[-1]),
+            "samples": int(path.times.size),
         }
         info.update(source)
-        return cls(dmp, Pose(positions[-1], quaternions[-1]), info)
+        return cls(dmp, Pose(path.positions[-1], path.quaternions[-1]), info)
+
+    @classmethod
+    def from_demonstrations(
+        cls,
+        demos: Sequence[Demonstration],
+        n_basis: int = 60,
+        source: dict[str, Any] | None = None,
+        allow_incomplete: bool = False,
+        max_end_spread: float = MAX_END_SPREAD,
+    ) -> Skill:
+        """Learn one skill from several demonstrations of the same insertion: the DMP fitted
+        to their time-aligned mean in the hole frame (`hrca.assembly.alignment.mean_path`);
+        one demonstration is `from_demonstration`.
+
+        The skill's ``source`` reports the spread: ``demonstrations`` (their number),
+        ``durations_s``, ``spread_mm`` (mean and max RMS distance of the aligned
+        demonstrations from the mean), ``spread_deg`` (the same for the orientation) and
+        ``end_spread_mm``.
+
+        Raises
+        ------
+        InvalidInputError
+            If there are none, one is incomplete (and not `allow_incomplete`), has no hole or
+            does not move, or their end poses in the hole frame spread by more than
+            `max_end_spread` [m] (RMS): not demonstrations of the same insertion.
+        """
+        if len(demos) == 0:
+            raise InvalidInputError("learning needs at least one demonstration, got none")
+        if len(demos) == 1:
+            return cls.from_demonstration(demos[0], n_basis, source, allow_incomplete)
+        source = dict(source or {})
+        for k, demo in enumerate(demos):
+            if not demo.complete and not allow_incomplete:
+                _refuse_incomplete(demo, f" {k}")
+        mean = mean_path([_in_hole_frame(demo) for demo in demos])
+        if mean.end_spread_m > max_end_spread:
+            raise InvalidInputError(
+                f"the demonstrations end {1e3 * mean.end_spread_m:.1f} mm apart (RMS, in the "
+                f"hole frame), more than {1e3 * max_end_spread:.1f} mm: they are not "
+                "demonstrations of the same insertion"
+            )
+        path = mean.path
+        dmp = PoseDMP.fit(path.times, path.positions, path.quaternions, n_basis=n_basis)
+        info = {
+            "robot": demos[0].metadata.get("robot", ""),
+            "controller": demos[0].metadata.get("controller", ""),
+            "duration_s": float(path.times[-1]),
+            "samples": int(path.times.size),
+            "demonstrations": len(demos),
+            "durations_s": [float(d) for d in mean.durations],
+            "spread_mm": {
+                "mean": 1e3 * float(mean.spread_m.mean()),
+                "max": 1e3 * float(mean.spread_m.max()),
+            },
+            "spread_deg": {
+                "mean": float(np.degrees(mean.spread_rad.mean())),
+                "max": float(np.degrees(mean.spread_rad.max())),
+            },
+            "end_spread_mm": 1e3 * mean.end_spread_m,
+        }
+        info.update(source)
+        return cls(dmp, Pose(path.positions[-1], path.quaternions[-1]), info)
 
     def save(self, path: str | os.PathLike) -> None:
         """Write the skill to `path` (atomic).
@@ -247,16 +297,32 @@ class Skill(JsonDocument):
 
 
 def _moving_span(times: NDArray, positions: NDArray) -> slice:
-    """The samples from a little before the first to a little after the last moving one.
-
-    Moving: the tool moves faster than MOVING_SPEED.
-    """
-    if times.size < 3:
-        raise InvalidInputError(f"the demonstration has only {times.size} samples")
-    speed = np.linalg.norm(np.gradient(positions, times, axis=0), axis=1)
-    moving = np.flatnonzero(speed > MOVING_SPEED)
-    if moving.size == 0:
-        raise InvalidInputError("the tool never moves in the demonstration")
-    first = np.searchsorted(times, times[moving[0]] - REST_MARGIN[0])
-    last = np.searchsorted(times, times[moving[-1]] + REST_MARGIN[1], side="right")
+    """The samples from `REST_MARGIN` before the first to after the last moving one (moving:
+    faster than `SPEED_THRESHOLD`; `hrca.assembly.activity`)."""
+    activity = find_activity(times, positions)
+    first = np.searchsorted(times, activity.start - REST_MARGIN[0])
+    last = np.searchsorted(times, activity.end + REST_MARGIN[1], side="right")
     return slice(int(first), int(last))
+
+
+def _in_hole_frame(demo: Demonstration) -> Path:
+    """The demonstration's moving span (`_moving_span`) as T_hole_tool, times from 0."""
+    if demo.hole is None:
+        raise InvalidInputError(
+            "the demonstration has no hole pose (T_base_hole); record it with "
+            "DemonstrationWriter(..., T_base_hole=...) or set_hole()"
+        )
+    keep = _moving_span(demo.times, demo.positions)
+    T_hole_base = demo.hole.inverse()
+    positions = T_hole_base.transform(demo.positions[keep])
+    quaternions = quat_multiply(T_hole_base.quaternion, demo.quaternions[keep])
+    return Path(demo.times[keep] - demo.times[keep][0], positions, quaternions)
+
+
+def _refuse_incomplete(demo: Demonstration, name: str) -> None:
+    seconds = float(demo.times[-1] - demo.times[0]) if len(demo) else 0.0
+    raise InvalidInputError(
+        f"the demonstration{name} is incomplete (complete = 0: its recording never "
+        f"finished); it holds {len(demo)} samples, {seconds:.1f} s. Learn from it "
+        "only on purpose: allow_incomplete=True (hrca learn --allow-incomplete)"
+    )

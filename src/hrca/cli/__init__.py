@@ -3,6 +3,7 @@ the entry point; each module adds its commands to it."""
 
 from hrca.cli import (  # noqa: F401  (register)
     cell,
+    episodes,
     experiments,
     panel,
     tools,

@@ -122,7 +122,13 @@ def demo(
 
 @app.command()
 def learn(
-    demonstration: Annotated[Path, typer.Argument(help="Demonstration file (HDF5).")],
+    demonstrations: Annotated[
+        list[str],
+        typer.Argument(
+            help="Demonstration files (HDF5) or episodes of a dataset (DATASET:N, DATASET:A-B, "
+            "DATASET:all): several of the same insertion make one skill."
+        ),
+    ],
     out: Annotated[Path, typer.Option(help="Skill file to write (JSON).")] = Path("skill.json"),
     n_basis: Annotated[int, typer.Option(min=6, help="Basis functions per dimension.")] = 60,
     allow_incomplete: Annotated[
@@ -130,23 +136,49 @@ def learn(
         typer.Option(help="Learn from a recording that never finished (complete = 0)."),
     ] = False,
 ) -> None:
-    """Learn the insertion skill (pose DMP in the hole's frame) from one demonstration."""
+    """Learn the insertion skill (pose DMP in the hole's frame) from one demonstration, or
+    from several: the DMP fitted to their time-aligned mean, their spread reported."""
     from hrca.assembly.skill import Skill
+    from hrca.episodes.reference import is_reference, resolve
     from hrca.files import refuse_same_file
     from hrca.recording import read_demonstration
 
     with clean_errors():
-        refuse_same_file(out, demonstration, "the demonstration")
-        demo = read_demonstration(demonstration)
-        skill = Skill.from_demonstration(
-            demo, n_basis, {"file": str(demonstration)}, allow_incomplete
-        )
+        demos, files, episodes = [], [], []
+        for name in demonstrations:
+            if is_reference(name):
+                dataset, chosen = resolve(name)
+                for episode in chosen:
+                    refuse_same_file(out, episode.file, "the demonstration")
+                    demos.append(episode.demonstration())
+                    files.append(str(episode.file))
+                    episodes.append(f"{dataset.folder}:{episode.index}")
+            else:
+                refuse_same_file(out, name, "the demonstration")
+                demos.append(read_demonstration(name))
+                files.append(name)
+        source = {"file": files[0]} if len(files) == 1 else {"files": files}
+        if episodes:
+            source["episodes"] = episodes
+        skill = Skill.from_demonstrations(demos, n_basis, source, allow_incomplete)
         skill.save(out)
-    seconds = float(demo.times[-1] - demo.times[0])
+    if len(demos) == 1:
+        demo = demos[0]
+        seconds = float(demo.times[-1] - demo.times[0])
+        console.print(
+            f"Learned from {files[0]}: {len(demo)} samples ({seconds:.1f} s) in the file, "
+            f"{skill.source['samples']} kept after trimming the rests at both ends "
+            f"({skill.source['duration_s']:.1f} s of motion). Skill: {out}"
+        )
+        return
+    spread, angle = skill.source["spread_mm"], skill.source["spread_deg"]
+    durations = ", ".join(f"{d:.1f}" for d in skill.source["durations_s"])
     console.print(
-        f"Learned from {demonstration}: {len(demo)} samples ({seconds:.1f} s) in the file, "
-        f"{skill.source['samples']} kept after trimming the rests at both ends "
-        f"({skill.source['duration_s']:.1f} s of motion). Skill: {out}"
+        f"Learned from {len(demos)} demonstrations ({durations} s of motion) their "
+        f"time-aligned mean, {skill.source['duration_s']:.1f} s. Spread about it: "
+        f"{spread['mean']:.2f} mm mean, {spread['max']:.2f} mm max; {angle['mean']:.2f}° mean, "
+        f"{angle['max']:.2f}° max; the ends {skill.source['end_spread_mm']:.2f} mm apart (RMS). "
+        f"Skill: {out}"
     )
 
 
@@ -288,7 +320,7 @@ def show_correction(
         console.print(f"{path}: {_describe(learner.correction())}")
 
 
-def _teach_on_cell(config_path: Path, out: Path, rerun: Path | None) -> None:
+def teach_on_cell_file(config_path: Path, out: Path, rerun: Path | None) -> None:
     """Teach on the real cell of `config_path`: the holes found first (learned detector, if
     the cell has a camera), pedal to start (hands off), pedal to end; recorded to `rerun`
     where given."""
@@ -328,7 +360,7 @@ def teach(
         if backend == "melfa":
             if config is None or controller != "ktc":
                 raise HrcaError("--backend melfa needs --config cell.toml and --controller ktc")
-            _teach_on_cell(config, out, rerun)
+            teach_on_cell_file(config, out, rerun)
             _said_recorded(rerun)
             return
         if backend != "sim":

@@ -298,6 +298,12 @@ class SimulatedTeacher:
         self._wrench[:] = 0.0
         self.cell.push(np.zeros(3))
 
+    def rest(self) -> None:
+        """Keep the hands off the tool this cycle: no push, and the person's plan waits (the
+        next `update` goes on from where it was)."""
+        self.release()
+        self._last_time = self.cell.time
+
     def tremor(self, time: float | NDArray) -> NDArray:
         """Tremor force (..., 3) [N], base frame, at `time` (...,) [s]."""
         phase = 2.0 * np.pi * self.tremor_frequency * np.asarray(time, dtype=float)[..., None]

@@ -49,6 +49,8 @@ class DemonstrationRun:
         The KTC's stop reason (``"NONE"``).
     person : (float, float)
         The person's draws: reaction delay [s], tremor frequency [Hz].
+    guided : (float, float)
+        When the person took the tool and when they let go of it [s].
     """
 
     controller: str
@@ -58,6 +60,7 @@ class DemonstrationRun:
     inserted: bool
     stop: str
     person: tuple[float, float] = (0.0, 0.0)
+    guided: tuple[float, float] = (0.0, 0.0)
 
     @property
     def duration(self) -> float:
@@ -81,6 +84,7 @@ def teach_in_twin(
     events: EventBus | None = None,
     scenario: Callable[[SimCell, EventBus], None] | None = None,
     wrap: Wrap | None = None,
+    idle: tuple[float, float] = (0.0, 0.0),
 ) -> DemonstrationRun:
     """One demonstration of the insertion into the target hole of scene `scene_seed` by the
     simulated teacher of `person_seed` (its draws and the sensor's noise from that seed's own
@@ -91,7 +95,9 @@ def teach_in_twin(
     and again when the bolt is in. `scenario(cell, events)` is called before the session
     starts, with the cell and the session's bus (e.g. `RerunRecorder.attach_twin`); `wrap`
     puts something between the session and the twin's devices (e.g. a command monitor,
-    injected faults; the teacher still pushes and presses on the twin's own).
+    injected faults; the teacher still pushes and presses on the twin's own). `idle` [s]:
+    how long the teacher keeps their hands off the tool after the start press, and after the
+    bolt is in before pressing again (an idle start and end, as people leave them).
     """
     cell = SimCell.from_seed(scene_seed)
     hole = cell.scene.hole_poses()[cell.scene.target_hole]
@@ -107,12 +113,24 @@ def teach_in_twin(
         pedal = devices.pedal
         assert isinstance(pedal, SimStepSignal)
 
+        start: float | None = None
+        let_go: float | None = None
+
         def guide(state: RobotState, wrench: Wrench, step: KTCStep) -> None:
-            hand.update()
+            nonlocal start, let_go
+            start = state.time if start is None else start
+            if state.time - start < idle[0]:
+                hand.rest()
+            elif let_go is None:
+                hand.update()
+                if hand.done:
+                    let_go = state.time
+                    if idle[1] > 0.0:
+                        hand.release()
             times.append(state.time)
             positions.append(state.tool.position.copy())
             forces.append(hand.hand_force())
-            if hand.done:
+            if let_go is not None and state.time - let_go >= idle[1]:
                 pedal.press()
 
         session = TeachingSession(
@@ -138,6 +156,10 @@ def teach_in_twin(
         hand.done,
         outcome.stop.name or "NONE",
         (hand.delay, hand.tremor_frequency),
+        (
+            np.nan if start is None else start + idle[0],
+            np.nan if let_go is None else let_go,
+        ),
     )
 
 
