@@ -475,7 +475,7 @@ class EpisodeDataset:
                 if a.exists():
                     os.replace(a, b)
         entry = {
-            **like,
+            **{k: v for k, v in like.items() if k not in ("pending", "owner")},
             "index": number,
             "path": target.name,
             "camera": moves[1][1].name,
