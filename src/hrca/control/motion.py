@@ -11,15 +11,19 @@ from hrca.profiles import smoothstep
 from hrca.validation import positive_float
 
 
-def straight_line(start: Pose, goal: Pose, speed: float, period: float) -> list[Pose]:
+def straight_line(
+    start: Pose, goal: Pose, speed: float, period: float, angular_speed: float = 1.0
+) -> list[Pose]:
     """Poses every `period` [s] along the straight line from start to goal (slerp for the
     orientation), with a smooth 7th-order speed profile and a peak tool speed of about
-    `speed` [m/s]; at least one step. The last pose is the goal."""
+    `speed` [m/s] (and a peak angular speed of at most `angular_speed` [rad/s]); at least one
+    step. The last pose is the goal."""
     speed = positive_float("speed", speed)
     period = positive_float("period", period)
+    angular_speed = positive_float("angular_speed", angular_speed)
     distance, angle = start.distance(goal)
-    # Peak of the smoothstep profile is 35/16 × the mean speed; turn at ≤ 1 rad/s too.
-    duration = max(distance / speed, angle / 1.0) * 35.0 / 16.0
+    # Peak of the smoothstep profile is 35/16 × the mean speed.
+    duration = max(distance / speed, angle / angular_speed) * 35.0 / 16.0
     n = max(1, int(np.ceil(duration / period)))
     s = smoothstep(np.arange(1, n + 1) / n)
     positions = start.position + s[:, None] * (goal.position - start.position)

@@ -1,0 +1,258 @@
+"""Safe replay (`hrca.cell.replay`): the refusals before anything moves, a demonstration taught
+in the twin replayed in the twin, the lead-in's speed, the stops and the return home."""
+
+import dataclasses
+import threading
+
+import numpy as np
+import pytest
+
+from hrca.assembly.skill import Skill
+from hrca.cell.events import CycleSample, EventBus, SafetyStop, SessionEnded, StepChanged
+from hrca.cell.operator_stop import StopLatch
+from hrca.cell.replay import (
+    ReplayPath,
+    ReplayRefusedError,
+    ReplaySession,
+    ReplaySettings,
+    demonstration_path,
+    resolve_source,
+)
+from hrca.cell.twin.devices import twin_devices
+from hrca.cell.twin.replay import replay_in_twin
+from hrca.cell.twin.teaching import teach_in_twin
+from hrca.devices import RobotProxy
+from hrca.dmp.resampling import resample
+from hrca.errors import FileFormatError
+from hrca.geometry import Pose
+from hrca.sim.cell import SimCell
+
+#: The lags searched for the time alignment of a replayed path with the demonstration [s].
+LAGS = np.arange(0.0, 0.06, 0.001)
+
+
+@pytest.fixture(scope="module")
+def demo_file(tmp_path_factory):
+    """A demonstration taught in the twin's scene 0 by the simulated person 100."""
+    path = tmp_path_factory.mktemp("replay") / "demo.h5"
+    run = teach_in_twin(scene_seed=0, person_seed=100, out=path)
+    assert run.inserted
+    return path
+
+
+@pytest.fixture(scope="module")
+def demo(demo_file):
+    return resolve_source(demo_file)
+
+
+class CountingRobot(RobotProxy):
+    """The robot, its commands counted."""
+
+    def __init__(self, robot):
+        super().__init__(robot)
+        self.commands = 0
+
+    def command(self, T_base_tool):
+        self.commands += 1
+        return self.robot.command(T_base_tool)
+
+
+@pytest.fixture(scope="module")
+def twin():
+    """Scene 0's devices, connected, the robot's commands counted (for what must not move)."""
+    cell = SimCell.from_seed(0)
+    devices = twin_devices(cell, 0, camera=False)
+    with devices:
+        cell.advance(0.1)
+        yield dataclasses.replace(devices, robot=CountingRobot(devices.robot))
+
+
+def refused(devices, path, settings=None):
+    """The refusal of replaying `path`, checking that nothing was commanded and it was
+    published."""
+    events = []
+    bus = EventBus()
+    bus.subscribe(events.append)
+    before, pose = devices.robot.commands, devices.robot.state().tool
+    with pytest.raises(ReplayRefusedError) as error:
+        ReplaySession(devices, path, settings, bus).run(return_home=True)
+    assert devices.robot.commands == before
+    assert devices.robot.state().tool.distance(pose)[0] < 1e-9
+    assert isinstance(events[-1], SessionEnded) and not events[-1].success
+    assert "refused" in [e.step for e in events if isinstance(e, StepChanged)]
+    return str(error.value)
+
+
+def shifted(demo, offset, name="the demonstration"):
+    path = demonstration_path(demo)
+    return dataclasses.replace(path, positions=path.positions + offset, source=name)
+
+
+def test_a_path_out_of_the_workspace_is_refused(twin, demo):
+    # Down by 10 cm: the bolt's end of the path goes below the workspace's floor (20 mm).
+    message = refused(twin, shifted(demo, [0.0, 0.0, -0.1]))
+    assert "leaves the workspace" in message
+    assert "sample" in message and "[150, -600, 20]–[850, 600, 900] mm" in message
+
+
+def test_a_start_far_from_the_robot_is_refused(twin, demo):
+    message = refused(twin, shifted(demo, [0.0, 0.35, 0.0]))
+    assert "the robot is 350 mm and 0.0° from the start" in message
+    assert "at most 300 mm" in message
+
+
+def test_a_path_too_fast_at_the_speed_fraction_is_refused(twin, demo):
+    path = demonstration_path(demo)
+    quick = dataclasses.replace(path, times=path.times / 4.0)  # the person, 4 times as quick
+    peak = float(np.max(np.linalg.norm(np.diff(path.positions, axis=0), axis=1) / np.diff(path.times)))
+    assert 0.25 < 4 * peak < 2 * 0.25  # over the 0.25 m/s limit at full speed, not at half
+    message = refused(twin, quick)
+    assert "speed fraction 1 commands a tool speed of" in message and "limit 0.25 m/s" in message
+    session = ReplaySession(twin, quick, ReplaySettings(speed_fraction=0.5))
+    session.check(twin.robot.state().tool)  # at half speed it passes
+
+
+def test_nan_short_and_incomplete_demonstrations_are_refused(twin, demo):
+    positions = demo.positions.copy()
+    positions[7, 1] = np.nan
+    with pytest.raises(ReplayRefusedError, match="NaN or infinite positions, the first at sample 7"):
+        demonstration_path(dataclasses.replace(demo, positions=positions))
+    with pytest.raises(ReplayRefusedError, match="5 samples, at least 10 needed"):
+        ReplayPath.checked(demo.times[:5], demo.positions[:5], demo.quaternions[:5], "it")
+    incomplete = dataclasses.replace(demo, complete=False)
+    with pytest.raises(ReplayRefusedError, match="incomplete"):
+        demonstration_path(incomplete)
+    assert len(demonstration_path(incomplete, allow_incomplete=True)) == len(demo)
+    assert twin.robot.commands == 0
+
+
+def test_a_file_neither_demonstration_nor_skill_is_refused(tmp_path):
+    other = tmp_path / "notes.txt"
+    other.write_text("hello")
+    with pytest.raises(FileFormatError, match="neither a demonstration"):
+        resolve_source(other)
+
+
+def lagged_error(outcome, demo):
+    """The largest distance between the replayed tool and the demonstration's, time-aligned
+    by the path time each cycle commanded, less the constant lag that fits best [m], and
+    that lag [s]."""
+    times = demo.times - demo.times[0]
+    errors = [
+        np.linalg.norm(outcome.measured - resample(times, demo.positions, outcome.path_times - lag), axis=1).max()
+        for lag in LAGS
+    ]
+    best = int(np.argmin(errors))
+    return float(errors[best]), float(LAGS[best])
+
+
+@pytest.mark.parametrize("fraction", [1.0, 0.5])
+def test_a_replay_in_the_twin_reproduces_the_demonstration(demo, fraction):
+    events = []
+    bus = EventBus()
+    bus.subscribe(events.append)
+    outcome = replay_in_twin(demo, 0, ReplaySettings(speed_fraction=fraction), events=bus)
+    assert outcome.completed and not outcome.stopped, outcome.reason
+    error, lag = lagged_error(outcome, demo)
+    # Within 1 mm of the demonstration's measured path, behind it by the position servo's lag.
+    assert error < 0.001 and lag < 0.04, (error, lag)
+    duration = demo.times[-1] - demo.times[0]
+    np.testing.assert_allclose(outcome.duration, duration / fraction, atol=0.02)
+    # Same cycle, commanded vs measured: the lag's share at the demonstration's speed.
+    assert 0.0005 < outcome.tracking_error < 0.004 * fraction + 0.0005
+    assert outcome.peak_speed < 0.13 * fraction
+    assert outcome.peak_force < 20.0  # into the same hole: contact stays light
+    steps = [e.step for e in events if isinstance(e, StepChanged)]
+    assert steps == ["check", "replay", "done"]
+    cycles = [e for e in events if isinstance(e, CycleSample)]
+    assert len(cycles) == len(outcome.times)
+
+
+def test_the_ease_in_stays_slow_and_the_return_home_comes_back(demo):
+    start = demo.tool_pose(0)
+    # 12 cm off the start and turned 10°: the lead-in is a real movement.
+    turn = Pose([0, 0, 0], [np.cos(np.radians(5)), 0, 0, np.sin(np.radians(5))])
+    away = Pose(start.position + [0.08, -0.06, 0.06], (turn @ Pose([0, 0, 0], start.quaternion)).quaternion)
+    states = []
+    bus = EventBus()
+    bus.subscribe(lambda e: states.append(e) if isinstance(e, (StepChanged, CycleSample)) else None)
+    outcome = replay_in_twin(demo, 0, events=bus, start=away, return_home=True)
+    assert outcome.completed, outcome.reason
+    assert outcome.ease_peak_speed <= 0.05
+    assert outcome.ease_peak_speed > 0.04  # it did move at about its speed
+    # The ease-in's speeds, measured from the robot's states.
+    phase, lead = None, []
+    for e in states:
+        if isinstance(e, StepChanged):
+            phase = e.step
+        elif phase == "ease_in":
+            lead.append(e.state)
+    times = np.array([s.time for s in lead])
+    positions = np.array([s.tool.position for s in lead])
+    assert np.max(np.linalg.norm(np.diff(positions, axis=0), axis=1) / np.diff(times)) <= 0.05
+    assert outcome.home_error is not None and outcome.home_error < 0.001
+    assert outcome.T_base_tool_start.distance(away)[0] < 0.001
+
+
+def commands_after(events, time):
+    """Commands of the cycles that ended after `time`."""
+    return [e for e in events if isinstance(e, CycleSample) and e.time > time]
+
+
+def test_a_pedal_press_holds_the_robot_and_it_returns_home(demo):
+    events, cells = [], []
+    bus = EventBus()
+    bus.subscribe(events.append)
+    pressed = {}
+
+    def press_later(cell, session):
+        cells.append(cell)
+        pressed["time"] = cell.time + 3.0  # mid-descent
+        session.devices.pedal.press_at(pressed["time"])
+
+    outcome = replay_in_twin(demo, 0, events=bus, scenario=press_later, return_home=True)
+    assert outcome.stopped and "the pedal was pressed" in outcome.reason
+    stop = next(e for e in events if isinstance(e, SafetyStop))
+    # The cycle under way when the foot came down ends; no command follows before the hold.
+    during = [e for e in commands_after(events, pressed["time"]) if e.time <= stop.time]
+    assert len(during) <= 1
+    assert outcome.times[-1] <= pressed["time"] + 0.005
+    assert outcome.home_error is not None and outcome.home_error < 0.001
+    steps = [e.step for e in events if isinstance(e, StepChanged)]
+    assert steps[-2:] == ["return_home", "stopped"]
+
+
+@pytest.mark.parametrize("kind", ["latch", "event"])
+def test_an_external_stop_holds_the_robot_at_once(demo, kind):
+    stop = StopLatch() if kind == "latch" else threading.Event()
+    events, at = [], {}
+    bus = EventBus()
+
+    def watch(event):
+        events.append(event)
+        if isinstance(event, CycleSample) and event.time > 3.0 and not at:
+            at["time"] = event.time
+            stop.latch("the panel's button") if kind == "latch" else stop.set()
+
+    bus.subscribe(watch)
+    cells = []
+    outcome = replay_in_twin(
+        demo, 0, events=bus, stop=stop, scenario=lambda cell, session: cells.append(cell)
+    )
+    assert outcome.stopped and outcome.reason.startswith("STOP:")
+    assert commands_after(events, at["time"]) == []  # not one more command
+    # It holds: where it stopped, it stays.
+    cell = cells[0]
+    held = cell.tool_pose()
+    cell.advance(0.3)
+    assert cell.tool_pose().distance(held)[0] < 0.0005
+
+
+def test_a_skill_replays_into_the_scenes_hole(demo_file, demo):
+    skill = Skill.from_demonstration(demo)
+    outcome = replay_in_twin(skill, 0)
+    assert outcome.completed, outcome.reason
+    cell = SimCell.from_seed(0)
+    goal = skill.goal(cell.scene.hole_poses()[cell.scene.target_hole])
+    assert np.linalg.norm(outcome.measured[-1] - goal.position) < 0.001
+    assert outcome.peak_force < 40.0
