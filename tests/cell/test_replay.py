@@ -15,6 +15,7 @@ from hrca.cell.replay import (
     ReplayRefusedError,
     ReplaySession,
     ReplaySettings,
+    aligned_error,
     demonstration_path,
     resolve_source,
 )
@@ -78,7 +79,8 @@ def refused(devices, path, settings=None):
         ReplaySession(devices, path, settings, bus).run(return_home=True)
     assert devices.robot.commands == before
     assert devices.robot.state().tool.distance(pose)[0] < 1e-9
-    assert isinstance(events[-1], SessionEnded) and not events[-1].success
+    assert isinstance(events[-1], SessionEnded)
+    assert not events[-1].success
     assert "refused" in [e.step for e in events if isinstance(e, StepChanged)]
     return str(error.value)
 
@@ -92,7 +94,8 @@ def test_a_path_out_of_the_workspace_is_refused(twin, demo):
     # Down by 10 cm: the bolt's end of the path goes below the workspace's floor (20 mm).
     message = refused(twin, shifted(demo, [0.0, 0.0, -0.1]))
     assert "leaves the workspace" in message
-    assert "sample" in message and "[150, -600, 20]–[850, 600, 900] mm" in message
+    assert "sample" in message
+    assert "[150, -600, 20]–[850, 600, 900] mm" in message
 
 
 def test_a_start_far_from_the_robot_is_refused(twin, demo):
@@ -104,10 +107,13 @@ def test_a_start_far_from_the_robot_is_refused(twin, demo):
 def test_a_path_too_fast_at_the_speed_fraction_is_refused(twin, demo):
     path = demonstration_path(demo)
     quick = dataclasses.replace(path, times=path.times / 4.0)  # the person, 4 times as quick
-    peak = float(np.max(np.linalg.norm(np.diff(path.positions, axis=0), axis=1) / np.diff(path.times)))
+    peak = float(
+        np.max(np.linalg.norm(np.diff(path.positions, axis=0), axis=1) / np.diff(path.times))
+    )
     assert 0.25 < 4 * peak < 2 * 0.25  # over the 0.25 m/s limit at full speed, not at half
     message = refused(twin, quick)
-    assert "speed fraction 1 commands a tool speed of" in message and "limit 0.25 m/s" in message
+    assert "speed fraction 1 commands a tool speed of" in message
+    assert "limit 0.25 m/s" in message
     session = ReplaySession(twin, quick, ReplaySettings(speed_fraction=0.5))
     session.check(twin.robot.state().tool)  # at half speed it passes
 
@@ -115,7 +121,9 @@ def test_a_path_too_fast_at_the_speed_fraction_is_refused(twin, demo):
 def test_nan_short_and_incomplete_demonstrations_are_refused(twin, demo):
     positions = demo.positions.copy()
     positions[7, 1] = np.nan
-    with pytest.raises(ReplayRefusedError, match="NaN or infinite positions, the first at sample 7"):
+    with pytest.raises(
+        ReplayRefusedError, match="NaN or infinite positions, the first at sample 7"
+    ):
         demonstration_path(dataclasses.replace(demo, positions=positions))
     with pytest.raises(ReplayRefusedError, match="5 samples, at least 10 needed"):
         ReplayPath.checked(demo.times[:5], demo.positions[:5], demo.quaternions[:5], "it")
@@ -139,7 +147,9 @@ def lagged_error(outcome, demo):
     that lag [s]."""
     times = demo.times - demo.times[0]
     errors = [
-        np.linalg.norm(outcome.measured - resample(times, demo.positions, outcome.path_times - lag), axis=1).max()
+        np.linalg.norm(
+            outcome.measured - resample(times, demo.positions, outcome.path_times - lag), axis=1
+        ).max()
         for lag in LAGS
     ]
     best = int(np.argmin(errors))
@@ -152,10 +162,14 @@ def test_a_replay_in_the_twin_reproduces_the_demonstration(demo, fraction):
     bus = EventBus()
     bus.subscribe(events.append)
     outcome = replay_in_twin(demo, 0, ReplaySettings(speed_fraction=fraction), events=bus)
-    assert outcome.completed and not outcome.stopped, outcome.reason
+    assert outcome.completed, outcome.reason
+    assert not outcome.stopped, outcome.reason
     error, lag = lagged_error(outcome, demo)
+    # The library's alignment, on the path it replayed, agrees with this one on the file's.
+    np.testing.assert_allclose(aligned_error(outcome), (error, lag), atol=1e-6)
     # Within 1 mm of the demonstration's measured path, behind it by the position servo's lag.
-    assert error < 0.001 and lag < 0.04, (error, lag)
+    assert error < 0.001, (error, lag)
+    assert lag < 0.04, (error, lag)
     duration = demo.times[-1] - demo.times[0]
     np.testing.assert_allclose(outcome.duration, duration / fraction, atol=0.02)
     # Same cycle, commanded vs measured: the lag's share at the demonstration's speed.
@@ -172,7 +186,8 @@ def test_the_ease_in_stays_slow_and_the_return_home_comes_back(demo):
     start = demo.tool_pose(0)
     # 12 cm off the start and turned 10°: the lead-in is a real movement.
     turn = Pose([0, 0, 0], [np.cos(np.radians(5)), 0, 0, np.sin(np.radians(5))])
-    away = Pose(start.position + [0.08, -0.06, 0.06], (turn @ Pose([0, 0, 0], start.quaternion)).quaternion)
+    turned = (turn @ Pose([0, 0, 0], start.quaternion)).quaternion
+    away = Pose(start.position + np.array([0.08, -0.06, 0.06]), turned)
     states = []
     bus = EventBus()
     bus.subscribe(lambda e: states.append(e) if isinstance(e, (StepChanged, CycleSample)) else None)
@@ -190,7 +205,8 @@ def test_the_ease_in_stays_slow_and_the_return_home_comes_back(demo):
     times = np.array([s.time for s in lead])
     positions = np.array([s.tool.position for s in lead])
     assert np.max(np.linalg.norm(np.diff(positions, axis=0), axis=1) / np.diff(times)) <= 0.05
-    assert outcome.home_error is not None and outcome.home_error < 0.001
+    assert outcome.home_error is not None
+    assert outcome.home_error < 0.001
     assert outcome.T_base_tool_start.distance(away)[0] < 0.001
 
 
@@ -211,13 +227,15 @@ def test_a_pedal_press_holds_the_robot_and_it_returns_home(demo):
         session.devices.pedal.press_at(pressed["time"])
 
     outcome = replay_in_twin(demo, 0, events=bus, scenario=press_later, return_home=True)
-    assert outcome.stopped and "the pedal was pressed" in outcome.reason
+    assert outcome.stopped
+    assert "the pedal was pressed" in outcome.reason
     stop = next(e for e in events if isinstance(e, SafetyStop))
     # The cycle under way when the foot came down ends; no command follows before the hold.
     during = [e for e in commands_after(events, pressed["time"]) if e.time <= stop.time]
     assert len(during) <= 1
     assert outcome.times[-1] <= pressed["time"] + 0.005
-    assert outcome.home_error is not None and outcome.home_error < 0.001
+    assert outcome.home_error is not None
+    assert outcome.home_error < 0.001
     steps = [e.step for e in events if isinstance(e, StepChanged)]
     assert steps[-2:] == ["return_home", "stopped"]
 
@@ -239,7 +257,8 @@ def test_an_external_stop_holds_the_robot_at_once(demo, kind):
     outcome = replay_in_twin(
         demo, 0, events=bus, stop=stop, scenario=lambda cell, session: cells.append(cell)
     )
-    assert outcome.stopped and outcome.reason.startswith("STOP:")
+    assert outcome.stopped
+    assert outcome.reason.startswith("STOP:")
     assert commands_after(events, at["time"]) == []  # not one more command
     # It holds: where it stopped, it stays.
     cell = cells[0]

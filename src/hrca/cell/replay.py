@@ -245,6 +245,8 @@ class ReplayOutcome:
         Robot time at the end of each cycle of the run [s].
     T_base_tool_start : Pose
         Where the robot was when the replay started.
+    path : ReplayPath
+        What was replayed.
     home_error : float or None
         Distance from the start pose after the return home [m] (None: no return).
     """
@@ -263,7 +265,36 @@ class ReplayOutcome:
     measured: NDArray
     times: NDArray
     T_base_tool_start: Pose
+    path: ReplayPath
     home_error: float | None = None
+
+
+def aligned_error(
+    outcome: ReplayOutcome, max_lag: float = 0.06, step: float = 0.001
+) -> tuple[float, float]:
+    """How closely the replayed tool followed the path (`ReplayOutcome.path`): the largest
+    distance [m] between the measured tool position of each cycle of the run and the path at
+    the path time that cycle commanded less a constant lag, for the lag in [0, `max_lag`]
+    (every `step` [s]) that fits best (a position servo follows its commands a few tens of
+    ms late); and that lag [s]."""
+    if outcome.measured.shape[0] == 0:
+        return 0.0, 0.0
+    path = outcome.path
+    lags = np.arange(0.0, max_lag + step / 2, step)
+    errors = [
+        float(
+            np.max(
+                np.linalg.norm(
+                    outcome.measured
+                    - resample(path.times, path.positions, outcome.path_times - lag),
+                    axis=1,
+                )
+            )
+        )
+        for lag in lags
+    ]
+    best = int(np.argmin(errors))
+    return errors[best], float(lags[best])
 
 
 class _StopError(Exception):
@@ -613,6 +644,7 @@ class ReplaySession:
             measured=measured,
             times=times,
             T_base_tool_start=home,
+            path=self.path,
         )
 
     def _step(self, step: str) -> None:

@@ -5,6 +5,7 @@ from hrca.cli import (  # noqa: F401  (register)
     cell,
     experiments,
     panel,
+    replay,
     tools,
     twin_server,
     view,
