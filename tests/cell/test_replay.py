@@ -22,7 +22,7 @@ from hrca.cell.replay import (
 from hrca.cell.twin.devices import twin_devices
 from hrca.cell.twin.replay import replay_in_twin
 from hrca.cell.twin.teaching import teach_in_twin
-from hrca.devices import RobotProxy
+from hrca.devices import RobotMode, RobotProxy
 from hrca.dmp.resampling import resample
 from hrca.errors import FileFormatError
 from hrca.geometry import Pose
@@ -182,6 +182,21 @@ def test_a_replay_in_the_twin_reproduces_the_demonstration(demo, fraction):
     assert len(cycles) == len(outcome.times)
 
 
+def test_in_stiffness_mode_the_replay_gives_way_and_ends_stiff(demo):
+    stiffness = (600.0, 600.0, 800.0, 20.0, 20.0, 20.0)  # the assembly task's insertion
+    modes = []
+
+    def watch(cell, session):
+        modes.append(session.devices.robot)
+
+    outcome = replay_in_twin(demo, 0, ReplaySettings(stiffness=stiffness), scenario=watch)
+    assert outcome.completed, outcome.reason
+    assert outcome.peak_force < 20.0
+    # A spring, not a servo: it follows the path more loosely, still within a centimetre.
+    assert 0.002 < aligned_error(outcome)[0] < 0.01
+    assert modes[0].mode is RobotMode.POSITION  # holding stiffly again at the end
+
+
 def test_the_ease_in_stays_slow_and_the_return_home_comes_back(demo):
     start = demo.tool_pose(0)
     # 12 cm off the start and turned 10°: the lead-in is a real movement.
@@ -223,7 +238,7 @@ def test_a_pedal_press_holds_the_robot_and_it_returns_home(demo):
 
     def press_later(cell, session):
         cells.append(cell)
-        pressed["time"] = cell.time + 3.0  # mid-descent
+        pressed["time"] = cell.time + 1.5  # near the path's peak speed (115 mm/s)
         session.devices.pedal.press_at(pressed["time"])
 
     outcome = replay_in_twin(demo, 0, events=bus, scenario=press_later, return_home=True)
@@ -248,7 +263,7 @@ def test_an_external_stop_holds_the_robot_at_once(demo, kind):
 
     def watch(event):
         events.append(event)
-        if isinstance(event, CycleSample) and event.time > 3.0 and not at:
+        if isinstance(event, CycleSample) and event.time > 1.6 and not at:
             at["time"] = event.time
             stop.latch("the panel's button") if kind == "latch" else stop.set()
 
@@ -260,11 +275,16 @@ def test_an_external_stop_holds_the_robot_at_once(demo, kind):
     assert outcome.stopped
     assert outcome.reason.startswith("STOP:")
     assert commands_after(events, at["time"]) == []  # not one more command
-    # It holds: where it stopped, it stays.
-    cell = cells[0]
-    held = cell.tool_pose()
-    cell.advance(0.3)
-    assert cell.tool_pose().distance(held)[0] < 0.0005
+    # It holds: stopped from about 0.1 m/s, it overshoots the held pose by under a mm and
+    # settles back on it.
+    cell, held = cells[0], outcome.measured[-1]
+    assert np.linalg.norm(outcome.measured[-1] - outcome.measured[-2]) / 0.004 > 0.08
+    travel = []
+    for _ in range(100):
+        cell.advance(0.004)
+        travel.append(np.linalg.norm(cell.tool_pose().position - held))
+    assert max(travel) < 0.001
+    assert travel[-1] < 1e-5
 
 
 def test_a_skill_replays_into_the_scenes_hole(demo_file, demo):

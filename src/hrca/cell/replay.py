@@ -188,8 +188,8 @@ class ReplaySettings:
         How far the return home first backs off along the tool's axis (against the way the
         bolt points) before its straight line [m].
     stiffness : tuple of 6 float, optional
-        Replay in the robot's stiffness mode with this tool-frame stiffness [N/m ×3,
-        N·m/rad ×3] (contact then deflects the tool); None: position mode.
+        Run the path (not the lead-in nor the return home: position mode) in the robot's stiffness mode with this tool-frame stiffness [N/m ×3,
+        N·m/rad ×3]: contact then deflects the tool; None: position mode throughout.
     """
 
     speed_fraction: float = 1.0
@@ -467,10 +467,7 @@ class ReplaySession:
             self._end(False, f"refused: {error}")
             raise
         stiffness = self.settings.stiffness
-        if stiffness is None:
-            robot.set_mode(RobotMode.POSITION)
-        else:
-            robot.set_mode(RobotMode.STIFFNESS, np.asarray(stiffness))
+        robot.set_mode(RobotMode.POSITION)
         sensor.tare(20)  # forces below are contacts (and the tool's load, turned)
         ease, trace = _Trace(), _Trace()
         stopped, completed = False, False
@@ -479,11 +476,15 @@ class ReplaySession:
                 self._step("ease_in")
                 self._follow(lead, ease)
             self._step("replay")
+            if stiffness is not None:
+                robot.set_mode(RobotMode.STIFFNESS, np.asarray(stiffness))
             self._run_path(trace)
             completed = True
             reason = f"replayed {self.path.source} ({self.path.duration:.2f} s of path)"
         except _StopError as stop:
             stopped, reason = True, stop.reason
+        if stiffness is not None:
+            robot.set_mode(RobotMode.POSITION)  # holds the measured pose stiffly
         robot.hold()
         self.outcome = self._outcome(completed, stopped, reason, ease, trace, home)
         if return_home and completed:
