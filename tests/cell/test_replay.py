@@ -295,3 +295,76 @@ def test_a_skill_replays_into_the_scenes_hole(demo_file, demo):
     goal = skill.goal(cell.scene.hole_poses()[cell.scene.target_hole])
     assert np.linalg.norm(outcome.measured[-1] - goal.position) < 0.001
     assert outcome.peak_force < 40.0
+
+
+def fake_cell_file(tmp_path, fake_melfa, fake_netft):
+    """A cell file of the wire-protocol fakes: robot and F/T sensor, no pedal."""
+    path = tmp_path / "cell.toml"
+    path.write_text(f"""version = 1
+[robot]
+host = "127.0.0.1"
+port = {fake_melfa.port}
+controller = "CR800"
+max_step_m = 0.001
+max_step_rad = 0.01
+max_lost = 50
+joint_limits_deg = [[-230, 230], [-230, 230], [-230, 230], [-230, 230], [-230, 230], [-230, 230]]
+[force_torque]
+kind = "netft"
+host = "127.0.0.1"
+port = {fake_netft.port}
+rate_hz = 500.0
+counts_per_force = 1000000.0
+counts_per_torque = 1000000.0
+force_range_n = 200.0
+torque_range_nm = 4.0
+[force_torque.T_tool_sensor]
+position_m = [0.0, 0.0, -0.145]
+[tool]
+mass_kg = 0.0
+centre_of_mass_m = [0.0, 0.0, 0.0]
+[safety]
+max_age = 0.1
+""")
+    return path
+
+
+def opening(demo, offset, seconds=1.2):
+    """The first `seconds` of `demo`, moved by `offset` [m]."""
+    n = int(np.searchsorted(demo.times, demo.times[0] + seconds))
+    return dataclasses.replace(
+        demo,
+        times=demo.times[:n],
+        positions=demo.positions[:n] + offset,
+        quaternions=demo.quaternions[:n],
+    )
+
+
+def test_a_replay_on_the_real_cell_drives_the_fake_controller(
+    tmp_path, demo, fake_melfa, fake_netft
+):
+    from hrca.cell.config import load_cell_config
+    from hrca.cell.replay import replay_on_cell
+
+    config = load_cell_config(fake_cell_file(tmp_path, fake_melfa, fake_netft))
+    # The twin's demonstration, moved to start where the fake's tool is (400, 0, 400) mm.
+    start = fake_melfa.position_m()
+    moved = opening(demo, start - demo.positions[0])
+    outcome = replay_on_cell(config, moved, return_home=True)
+    assert outcome.completed, outcome.reason
+    commanded = 1e-3 * np.array([r["pose"][:3] for r in fake_melfa.received if r["command"] == 1])
+    path = moved.positions
+    assert np.linalg.norm(commanded - path[-1], axis=1).min() < 1e-4  # it got to the path's end
+    np.testing.assert_allclose(fake_melfa.position_m(), start, atol=1e-4)  # and came back
+    assert fake_melfa.errors == []
+
+
+def test_a_refused_replay_sends_the_real_robot_nothing(tmp_path, demo, fake_melfa, fake_netft):
+    from hrca.cell.config import load_cell_config
+    from hrca.cell.replay import replay_on_cell
+
+    config = load_cell_config(fake_cell_file(tmp_path, fake_melfa, fake_netft))
+    far = opening(demo, fake_melfa.position_m() - demo.positions[0] + [0.0, 0.4, 0.0])
+    with pytest.raises(ReplayRefusedError, match="the robot is 400 mm"):
+        replay_on_cell(config, far)
+    assert [r for r in fake_melfa.received if r["command"] == 1] == []

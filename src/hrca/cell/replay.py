@@ -188,8 +188,9 @@ class ReplaySettings:
         How far the return home first backs off along the tool's axis (against the way the
         bolt points) before its straight line [m].
     stiffness : tuple of 6 float, optional
-        Run the path (not the lead-in nor the return home: position mode) in the robot's stiffness mode with this tool-frame stiffness [N/m ×3,
-        N·m/rad ×3]: contact then deflects the tool; None: position mode throughout.
+        Run the path (not the lead-in nor the return home: position mode) in the robot's
+        stiffness mode with this tool-frame stiffness [N/m ×3, N·m/rad ×3]: contact then
+        deflects the tool; None: position mode throughout.
     """
 
     speed_fraction: float = 1.0
@@ -456,6 +457,9 @@ class ReplaySession:
         ------
         ReplayRefusedError
             If a check fails (nothing has moved; the refusal is published too).
+        HrcaError
+            If the robot's mode cannot be set or the F/T sensor not tared (before anything
+            moves; published too). Device errors once it moves end it as a stop instead.
         """
         robot, sensor = self.devices.robot, self.devices.sensor
         self._step("check")
@@ -467,8 +471,14 @@ class ReplaySession:
             self._end(False, f"refused: {error}")
             raise
         stiffness = self.settings.stiffness
-        robot.set_mode(RobotMode.POSITION)
-        sensor.tare(20)  # forces below are contacts (and the tool's load, turned)
+        try:
+            robot.set_mode(RobotMode.POSITION)
+            sensor.tare(20)  # forces below are contacts (and the tool's load, turned)
+        except HrcaError as error:  # nothing has moved yet
+            robot.hold()
+            self._step("stopped")
+            self._end(False, f"not started, the robot holds: {error}")
+            raise
         ease, trace = _Trace(), _Trace()
         stopped, completed = False, False
         try:
