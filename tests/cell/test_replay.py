@@ -25,7 +25,7 @@ from hrca.cell.twin.teaching import teach_in_twin
 from hrca.devices import RobotMode, RobotProxy
 from hrca.dmp.resampling import resample
 from hrca.errors import FileFormatError
-from hrca.geometry import Pose
+from hrca.geometry import Pose, quat_angle
 from hrca.sim.cell import SimCell
 
 #: The lags searched for the time alignment of a replayed path with the demonstration [s].
@@ -220,6 +220,8 @@ def test_the_ease_in_stays_slow_and_the_return_home_comes_back(demo):
     times = np.array([s.time for s in lead])
     positions = np.array([s.tool.position for s in lead])
     assert np.max(np.linalg.norm(np.diff(positions, axis=0), axis=1) / np.diff(times)) <= 0.05
+    quaternions = np.array([s.tool.quaternion for s in lead])
+    assert np.max(quat_angle(quaternions[1:], quaternions[:-1]) / np.diff(times)) <= 0.25
     assert outcome.home_error is not None
     assert outcome.home_error < 0.001
     assert outcome.T_base_tool_start.distance(away)[0] < 0.001

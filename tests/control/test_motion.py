@@ -26,3 +26,14 @@ def test_line_ends_at_the_goal_and_keeps_to_the_speed():
 def test_a_line_to_where_it_is_has_one_step():
     pose = Pose([0.4, 0.0, 0.3])
     assert len(straight_line(pose, pose, 0.1, 0.004)) == 1
+
+
+def test_a_turn_keeps_to_its_angular_speed():
+    start = Pose([0.4, 0.0, 0.3])
+    goal = Pose([0.4, 0.0, 0.3], quat_exp([0.0, 0.0, 0.5]))
+    poses = straight_line(start, goal, speed=0.1, period=0.004, angular_speed=0.25)
+    turns = quat_angle(
+        np.array([p.quaternion for p in poses[1:]]), [p.quaternion for p in poses[:-1]]
+    )
+    assert turns.max() / 0.004 <= 0.25 * 1.01
+    assert turns.max() / 0.004 > 0.25 * 0.95
