@@ -6,6 +6,7 @@ from hrca.cli import (  # noqa: F401  (register)
     episodes,
     experiments,
     panel,
+    replay,
     tools,
     twin_server,
     view,
