@@ -73,16 +73,22 @@ def test_the_file_is_plain_hdf5(tmp_path):
 
 def test_an_exception_leaves_the_partial_file_readable(tmp_path):
     path = tmp_path / "take.camera.h5"
-    with pytest.raises(RuntimeError), CameraRecordingWriter(path, INTRINSICS, T_BASE_CAMERA) as w:
-        w.add(0.0, synthetic_image(0.0))
-        w.add(0.5, synthetic_image(0.5))
-        raise RuntimeError("the cell stopped")
+    writer = CameraRecordingWriter(path, INTRINSICS, T_BASE_CAMERA)
+
+    def record_then_fail():
+        with writer:
+            writer.add(0.0, synthetic_image(0.0))
+            writer.add(0.5, synthetic_image(0.5))
+            raise RuntimeError("the cell stopped")
+
+    with pytest.raises(RuntimeError):
+        record_then_fail()
     assert not path.exists()
     recording = read_camera_recording(Path(str(path) + ".partial"))
     assert not recording.complete
     assert len(recording) == 2
     with pytest.raises(CameraRecordingClosedError):
-        w.add(1.0, synthetic_image(1.0))
+        writer.add(1.0, synthetic_image(1.0))
 
 
 def test_a_killed_writer_leaves_every_frame_added(tmp_path):
@@ -139,7 +145,7 @@ def test_bad_files_are_refused_clearly(tmp_path):
     with pytest.raises(FileFormatError, match="not a readable HDF5"):
         read_camera_recording(text)
     demo, _ = write_synthetic_episode(tmp_path, "take", duration=0.1, camera_rate=None)
-    with pytest.raises(FileFormatError, match="expected 'hrca.camera_recording'"):
+    with pytest.raises(FileFormatError, match=r"expected 'hrca\.camera_recording'"):
         read_camera_recording(demo)
     path = tmp_path / "take.camera.h5"
     with CameraRecordingWriter(path, INTRINSICS, T_BASE_CAMERA) as writer:

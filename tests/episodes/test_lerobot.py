@@ -84,7 +84,9 @@ LEROBOT_VIDEO_INFO = (
 def lerobot_arrow_type(feature):
     """The arrow type of a feature as feature_utils.get_hf_features_from_features makes it:
     shape (1,) -> Value(dtype), (n,) -> Sequence(Value(dtype), length=n) (a fixed-size list)."""
-    value = {"float32": pa.float32(), "float64": pa.float64(), "int64": pa.int64()}[feature["dtype"]]
+    value = {"float32": pa.float32(), "float64": pa.float64(), "int64": pa.int64()}[
+        feature["dtype"]
+    ]
     if feature["shape"] == [1]:
         return value
     assert len(feature["shape"]) == 1
@@ -100,7 +102,8 @@ def check_lerobot_schema(root):
     for name, kind in LEROBOT_INFO_FIELDS.items():
         assert isinstance(info.get(name), kind) or name not in info, name
     assert info["codebase_version"] == "v3.0"
-    assert info["fps"] > 0 and info["chunks_size"] > 0
+    assert info["fps"] > 0
+    assert info["chunks_size"] > 0
     assert info["data_path"] == LEROBOT_DATA_PATH
     assert info["splits"] == {"train": f"0:{info['total_episodes']}"}
     features = info["features"]
@@ -133,7 +136,7 @@ def check_lerobot_schema(root):
     assert set(LEROBOT_EPISODE_COLUMNS) <= columns
     for key in video_keys:
         assert {f"videos/{key}/{c}" for c in LEROBOT_VIDEO_COLUMNS} <= columns
-    for key, feature in features.items():
+    for key in features:
         assert {f"stats/{key}/{s}" for s in LEROBOT_STATS} <= columns, key
     assert episodes.num_rows == info["total_episodes"]
     assert episodes["episode_index"].to_pylist() == list(range(info["total_episodes"]))
@@ -169,12 +172,20 @@ def exported(tmp_path_factory):
 
 
 def test_the_dataset_has_lerobots_v3_layout(exported):
-    episodes, root = exported
+    _, root = exported
     info = check_lerobot_schema(root)
     assert info["total_episodes"] == 3
     assert info["total_tasks"] == 2
     assert info["robot_type"] == "MELFA RV-5AS-D (synthetic)"
-    assert info["features"]["observation.state"]["names"][:7] == ["x", "y", "z", "qw", "qx", "qy", "qz"]
+    assert info["features"]["observation.state"]["names"][:7] == [
+        "x",
+        "y",
+        "z",
+        "qw",
+        "qx",
+        "qy",
+        "qz",
+    ]
     assert info["features"]["observation.images.camera"]["info"]["video.codec"] in ("h264", "av1")
     tasks = pq.read_table(root / "meta/tasks.parquet").to_pylist()
     assert {row["task"]: row["task_index"] for row in tasks} == {TASKS[0]: 0, TASKS[2]: 1}
@@ -232,7 +243,8 @@ def test_the_video_holds_each_episodes_camera_frames(exported):
     assert sum(row["length"] for row in table) == len(decoded)
     errors = []
     for episode, row in zip(episodes, table, strict=True):
-        assert row[f"{key}/chunk_index"] == 0 and row[f"{key}/file_index"] == 0
+        assert row[f"{key}/chunk_index"] == 0
+        assert row[f"{key}/file_index"] == 0
         inside = (times >= row[f"{key}/from_timestamp"] - 1e-6) & (
             times < row[f"{key}/to_timestamp"] - 1e-6
         )
@@ -248,7 +260,9 @@ def test_the_video_holds_each_episodes_camera_frames(exported):
             error = np.abs(decoded[index][1].astype(int) - originals[source].astype(int))
             errors.append(error.mean())
             others = [j for j in range(len(originals)) if j != source]
-            nearest = min(others, key=lambda j: np.abs(decoded[index][1].astype(int) - originals[j]).mean())
+            nearest = min(
+                others, key=lambda j: np.abs(decoded[index][1].astype(int) - originals[j]).mean()
+            )
             assert error.mean() < np.abs(decoded[index][1].astype(int) - originals[nearest]).mean()
     # Lossy H.264 (crf 23, 4:2:0 chroma) of 64×48 images: a mean error of a few grey levels.
     assert max(errors) < 6.0
@@ -282,7 +296,9 @@ def test_without_cameras_there_is_no_video(tmp_path):
 
 def test_bad_input_is_refused(tmp_path):
     demo, camera = write_synthetic_episode(tmp_path, "take", duration=0.3)
-    partial, _ = write_synthetic_episode(tmp_path, "crash", duration=0.3, camera_rate=None, complete=False)
+    partial, _ = write_synthetic_episode(
+        tmp_path, "crash", duration=0.3, camera_rate=None, complete=False
+    )
     nocam, _ = write_synthetic_episode(tmp_path, "plain", duration=0.3, camera_rate=None)
     out = tmp_path / "dataset"
     good = ExportEpisode(0, demo, camera, "insert")
@@ -296,7 +312,7 @@ def test_bad_input_is_refused(tmp_path):
         export_lerobot([good], out, fps=-5)
     with pytest.raises(InvalidInputError, match="whole number"):
         export_lerobot([good], out, fps=29.97)
-    with pytest.raises(InvalidInputError, match="0..1 in order"):
+    with pytest.raises(InvalidInputError, match=r"0\.\.1 in order"):
         export_lerobot([good, ExportEpisode(2, demo, camera, "insert")], out)
     with pytest.raises(InvalidInputError, match="camera recording or none"):
         export_lerobot([good, ExportEpisode(1, nocam, None, "insert")], out)
@@ -305,7 +321,7 @@ def test_bad_input_is_refused(tmp_path):
     with pytest.raises(InvalidInputError, match="task"):
         ExportEpisode(0, demo, None, " ")
     incomplete = ExportEpisode(0, partial, None, "insert")
-    with pytest.raises(InvalidInputError, match="incomplete.*allow_incomplete"):
+    with pytest.raises(InvalidInputError, match=r"incomplete.*allow_incomplete"):
         export_lerobot([incomplete], out)
     assert not out.exists()  # nothing is left of a refused export
     export_lerobot([incomplete], out, allow_incomplete=True, fps=10)

@@ -30,7 +30,7 @@ def exported(tmp_path_factory):
 
 
 def test_the_file_has_robomimics_structure(exported):
-    episodes, path = exported
+    _, path = exported
     with h5py.File(path, "r") as f:
         data = f["data"]
         env_args = json.loads(data.attrs["env_args"])
@@ -58,7 +58,8 @@ def test_the_file_has_robomimics_structure(exported):
         assert data.attrs["total"] == total
         train = [s.decode() for s in f["mask/train"][:]]
         valid = [s.decode() for s in f["mask/valid"][:]]
-        assert train == ["demo_0", "demo_1"] and valid == ["demo_2"]
+        assert train == ["demo_0", "demo_1"]
+        assert valid == ["demo_2"]
 
 
 def test_the_values_follow_the_demonstrations(exported):
@@ -84,7 +85,9 @@ def test_the_values_follow_the_demonstrations(exported):
             grid = t[0] + np.arange(n) / FPS
             assert_allclose(pos[:, 1], np.interp(grid, t, p[:, 1]), atol=1e-9)
             actions = demo["actions"][:]
-            assert_allclose(actions[0], [*p_command[0], *q_command[0, 1:], q_command[0, 0]], atol=1e-12)
+            assert_allclose(
+                actions[0], [*p_command[0], *q_command[0, 1:], q_command[0, 0]], atol=1e-12
+            )
             assert_allclose(demo["states"][:, :7], np.concatenate((pos, quat), axis=1), atol=0)
             np.testing.assert_array_equal(demo["next_obs/robot0_eef_pos"][:-1], pos[1:])
             np.testing.assert_array_equal(demo["next_obs/robot0_eef_pos"][-1], pos[-1])
@@ -92,7 +95,8 @@ def test_the_values_follow_the_demonstrations(exported):
             assert rewards.sum() == (1.0 if episode.success else 0.0)
             assert rewards[-1] == (1.0 if episode.success else 0.0)
             dones = demo["dones"][:]
-            assert dones[-1] == 1 and dones[:-1].sum() == 0
+            assert dones[-1] == 1
+            assert dones[:-1].sum() == 0
             assert demo.attrs["task"] == "insert the bolt"
 
 
@@ -117,7 +121,8 @@ def test_the_split_keeps_one_episode_for_training():
     assert split(["a", "b"], 0.5) == (["a"], ["b"])
     names = [f"demo_{i}" for i in range(20)]
     train, valid = split(names, 0.1)
-    assert valid == ["demo_18", "demo_19"] and len(train) == 18
+    assert valid == ["demo_18", "demo_19"]
+    assert len(train) == 18
     assert split(names, 0.0) == (names, [])
 
 
@@ -137,7 +142,9 @@ def test_without_cameras_there_is_no_image(tmp_path):
 
 def test_bad_input_is_refused(tmp_path):
     demo, _ = write_synthetic_episode(tmp_path, "take", duration=0.3, camera_rate=None)
-    partial, _ = write_synthetic_episode(tmp_path, "crash", duration=0.3, camera_rate=None, complete=False)
+    partial, _ = write_synthetic_episode(
+        tmp_path, "crash", duration=0.3, camera_rate=None, complete=False
+    )
     out = tmp_path / "d.hdf5"
     good = ExportEpisode(0, demo, None, "insert")
     with pytest.raises(InvalidInputError, match="no episodes"):

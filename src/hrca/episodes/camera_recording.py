@@ -278,7 +278,9 @@ class CameraRecordingWriter:
             )
         if self._failure is not None:
             raise self._failure
-        if isinstance(time_s, bool) or not isinstance(time_s, (int, float, np.integer, np.floating)):
+        if isinstance(time_s, bool) or not isinstance(
+            time_s, (int, float, np.integer, np.floating)
+        ):
             raise InvalidInputError(f"time_s must be a number [s], got {time_s!r}")
         time_s = float(time_s)
         if not math.isfinite(time_s):

@@ -121,7 +121,9 @@ class _VideoFiles:
 
     def path(self, number: int) -> Path:
         chunk, file = _chunk_file(number)
-        return self.root / VIDEO_PATH.format(video_key=VIDEO_KEY, chunk_index=chunk, file_index=file)
+        return self.root / VIDEO_PATH.format(
+            video_key=VIDEO_KEY, chunk_index=chunk, file_index=file
+        )
 
     def _start(self) -> None:
         import av
@@ -245,7 +247,7 @@ def export_lerobot(
     fps = check_fps(fps)
     if fps != round(fps):
         raise InvalidInputError(f"fps must be a whole number for LeRobot (an integer), got {fps}")
-    fps_int = int(round(fps))
+    fps_int = round(fps)
     if isinstance(crf, bool) or not isinstance(crf, int) or not 0 <= crf <= 51:
         raise InvalidInputError(f"crf must be an integer in 0..51, got {crf!r}")
     loaded = load_episodes(episodes, allow_incomplete=allow_incomplete, camera="all-or-none")
@@ -280,7 +282,9 @@ def export_lerobot(
             root, resampled, tasks, fps_int, height, width, codec, crf, has_video
         )
         if has_video:
-            features[VIDEO_KEY]["info"] = _VideoFiles(root, fps_int, height, width, codec, crf).info()
+            features[VIDEO_KEY]["info"] = _VideoFiles(
+                root, fps_int, height, width, codec, crf
+            ).info()
         total_frames = sum(len(item) for item in resampled)
         info = {
             "codebase_version": CODEBASE_VERSION,

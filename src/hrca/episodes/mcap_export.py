@@ -114,7 +114,7 @@ def episode_starts(loaded: Sequence[LoadedEpisode]) -> list[int]:
     for item in loaded:
         starts.append(start)
         times = item.demonstration.times
-        start += int(round((times[-1] - times[0] + GAP_S) * 1e9))
+        start += round((times[-1] - times[0] + GAP_S) * 1e9)
     return starts
 
 
@@ -169,7 +169,9 @@ def _write(path: Path, loaded: list[LoadedEpisode], starts: list[int]) -> None:
                 timestamp=stamp(ns),
                 parent_frame_id=parent,
                 child_frame_id=child,
-                translation=messages.Vector3(x=pose.position[0], y=pose.position[1], z=pose.position[2]),
+                translation=messages.Vector3(
+                    x=pose.position[0], y=pose.position[1], z=pose.position[2]
+                ),
                 rotation=_quaternion(messages, pose.quaternion),
             )
 
@@ -178,7 +180,9 @@ def _write(path: Path, loaded: list[LoadedEpisode], starts: list[int]) -> None:
             t0 = float(demo.times[0])
             log_times = start + np.rint((demo.times - t0) * 1e9).astype(np.int64)
             sensor_frame = str(demo.metadata.get("sensor_frame", "sensor"))
-            control_frame = TOOL_FRAME if demo.metadata.get("control_frame") == "tool" else BASE_FRAME
+            control_frame = (
+                TOOL_FRAME if demo.metadata.get("control_frame") == "tool" else BASE_FRAME
+            )
             episode = item.episode
             end = int(log_times[-1])
             writer.write_metadata(
@@ -186,7 +190,9 @@ def _write(path: Path, loaded: list[LoadedEpisode], starts: list[int]) -> None:
                 {
                     "index": str(episode.index),
                     "task": episode.task,
-                    "success": "unknown" if episode.success is None else str(episode.success).lower(),
+                    "success": "unknown"
+                    if episode.success is None
+                    else str(episode.success).lower(),
                     "demonstration": str(episode.demonstration),
                     "camera": "" if episode.camera is None else str(episode.camera),
                     "start_ns": str(start),
@@ -205,7 +211,10 @@ def _write(path: Path, loaded: list[LoadedEpisode], starts: list[int]) -> None:
             )
             tf.log(transform(start, TOOL_FRAME, sensor_frame, demo.T_tool_sensor), log_time=start)
             if item.camera is not None:
-                tf.log(transform(start, BASE_FRAME, CAMERA_FRAME, item.camera.T_base_camera), log_time=start)
+                tf.log(
+                    transform(start, BASE_FRAME, CAMERA_FRAME, item.camera.T_base_camera),
+                    log_time=start,
+                )
             for i in range(len(demo)):
                 ns = int(log_times[i])
                 tf.log(transform(ns, BASE_FRAME, TOOL_FRAME, demo.tool_pose(i)), log_time=ns)
@@ -216,7 +225,9 @@ def _write(path: Path, loaded: list[LoadedEpisode], starts: list[int]) -> None:
                         frame_id=BASE_FRAME,
                         pose=messages.Pose(
                             position=messages.Vector3(
-                                x=commanded.position[0], y=commanded.position[1], z=commanded.position[2]
+                                x=commanded.position[0],
+                                y=commanded.position[1],
+                                z=commanded.position[2],
                             ),
                             orientation=_quaternion(messages, commanded.quaternion),
                         ),
@@ -240,10 +251,14 @@ def _write(path: Path, loaded: list[LoadedEpisode], starts: list[int]) -> None:
                     log_time=ns,
                 )
             for time_s, name in demo.events:
-                ns = start + int(round((time_s - t0) * 1e9))
-                level = messages.LogLevel.Warning if name.startswith("stop") else messages.LogLevel.Info
+                ns = start + round((time_s - t0) * 1e9)
+                level = (
+                    messages.LogLevel.Warning if name.startswith("stop") else messages.LogLevel.Info
+                )
                 events.log(
-                    messages.Log(timestamp=stamp(ns), level=level, message=name, name="demonstration"),
+                    messages.Log(
+                        timestamp=stamp(ns), level=level, message=name, name="demonstration"
+                    ),
                     log_time=ns,
                 )
             if item.camera is not None:
@@ -284,7 +299,7 @@ def _write_camera(
     P = np.zeros((3, 4))
     P[:, :3] = K
     for k in range(len(camera)):
-        ns = start + int(round((float(camera.times[k]) - t0) * 1e9))
+        ns = start + round((float(camera.times[k]) - t0) * 1e9)
         if ns < start:
             ns = start  # a frame before the demonstration's first sample: at the episode's start
         image = np.ascontiguousarray(camera.color[k])

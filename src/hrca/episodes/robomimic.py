@@ -181,7 +181,12 @@ def export_robomimic(
             group.create_dataset(
                 "states",
                 data=np.concatenate(
-                    (obs["robot0_eef_pos"], obs["robot0_eef_quat"], item.joints, item.wrench_control),
+                    (
+                        obs["robot0_eef_pos"],
+                        obs["robot0_eef_quat"],
+                        item.joints,
+                        item.wrench_control,
+                    ),
                     axis=1,
                 ),
             )
@@ -213,4 +218,12 @@ def export_robomimic(
     return Path(out_file)
 
 
-__all__ = ["ENV_NAME", "IMAGE_KEY", "OBS_KEYS", "downscale", "export_robomimic", "split", "wxyz_to_xyzw"]
+__all__ = [
+    "ENV_NAME",
+    "IMAGE_KEY",
+    "OBS_KEYS",
+    "downscale",
+    "export_robomimic",
+    "split",
+    "wxyz_to_xyzw",
+]

@@ -32,7 +32,11 @@ def synthetic_pose(t: NDArray, duration: float, seed: int = 0) -> tuple[NDArray,
     s = np.clip(np.asarray(t, dtype=float) / duration, 0.0, 1.0)
     phase = 0.3 * seed
     positions = _START + np.stack(
-        (0.05 * np.sin(np.pi * s + phase) - 0.05 * np.sin(phase), 0.03 * (1 - np.cos(np.pi * s)), -0.04 * s),
+        (
+            0.05 * np.sin(np.pi * s + phase) - 0.05 * np.sin(phase),
+            0.03 * (1 - np.cos(np.pi * s)),
+            -0.04 * s,
+        ),
         axis=-1,
     )
     rotation = np.stack((0.1 * np.sin(np.pi * s), 0.05 * s, 0.3 * s), axis=-1)  # rotation vector/2
@@ -42,10 +46,8 @@ def synthetic_pose(t: NDArray, duration: float, seed: int = 0) -> tuple[NDArray,
 def synthetic_image(t: float, height: int = 48, width: int = 64) -> NDArray:
     """A (H, W, 3) uint8 RGB gradient with a bright 10-px square moving right at 20 px/s."""
     v, u = np.mgrid[0:height, 0:width]
-    image = np.stack(
-        (4 * u, 5 * v, np.full_like(u, 60 + int(40 * t) % 100)), axis=-1
-    ).clip(0, 255)
-    left = int(round(4 + 20 * t)) % max(width - 10, 1)
+    image = np.stack((4 * u, 5 * v, np.full_like(u, 60 + int(40 * t) % 100)), axis=-1).clip(0, 255)
+    left = round(4 + 20 * t) % max(width - 10, 1)
     image[18:28, left : left + 10] = (250, 250, 40)
     return image.astype(np.uint8)
 
@@ -73,7 +75,7 @@ def write_synthetic_episode(
     [s] on); returns their paths (the demonstration's partial file where not `complete`)."""
     folder = Path(folder)
     rng = np.random.default_rng(seed)
-    n = int(round(duration / PERIOD)) + 1
+    n = round(duration / PERIOD) + 1
     times = np.arange(n) * PERIOD + rng.uniform(-0.0003, 0.0003, n) * (np.arange(n) > 0)
     times[-1] = duration
     positions, quaternions = synthetic_pose(times, duration, seed)
@@ -106,7 +108,11 @@ def write_synthetic_episode(
         camera = camera_path(demo)
         with CameraRecordingWriter(camera, INTRINSICS, T_BASE_CAMERA, overwrite=True) as frames:
             for t in np.arange(camera_delay, duration, 1.0 / camera_rate):
-                frames.add(float(t), synthetic_image(float(t)), synthetic_depth(float(t)) if depth else None)
+                frames.add(
+                    float(t),
+                    synthetic_image(float(t)),
+                    synthetic_depth(float(t)) if depth else None,
+                )
     if complete:
         writer.close()
         return demo, camera
