@@ -11,9 +11,15 @@ from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 from numpy.testing import assert_allclose
 
+from hrca.episodes.camera_recording import CameraRecordingWriter
 from hrca.episodes.export_episode import ExportEpisode
 from hrca.episodes.mcap_export import GAP_S, export_mcap
-from hrca.episodes.synthetic import write_synthetic_episode
+from hrca.episodes.synthetic import (
+    INTRINSICS,
+    T_BASE_CAMERA,
+    synthetic_image,
+    write_synthetic_episode,
+)
 from hrca.errors import InvalidInputError
 
 
@@ -164,3 +170,10 @@ def test_bad_input_is_refused(tmp_path):
     export_mcap([ExportEpisode(0, partial, None, "insert")], out, allow_incomplete=True)
     with pytest.raises(InvalidInputError, match="exists"):
         export_mcap([ExportEpisode(0, demo, None, "insert")], out)
+    camera = CameraRecordingWriter(tmp_path / "take.camera.h5", INTRINSICS, T_BASE_CAMERA)
+    camera.add(0.1, synthetic_image(0.1))
+    camera.abandon()  # as after a crash: take.camera.h5.partial, complete = 0
+    unfinished = ExportEpisode(0, demo, camera.partial_path, "insert")
+    with pytest.raises(InvalidInputError, match="incomplete"):
+        export_mcap([unfinished], out, overwrite=True)
+    export_mcap([unfinished], out, overwrite=True, allow_incomplete=True)

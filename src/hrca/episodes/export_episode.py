@@ -14,6 +14,7 @@ the first).
 
 from __future__ import annotations
 
+import importlib
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -26,7 +27,7 @@ from numpy.typing import NDArray
 from hrca.dmp.resampling import resample as resample_linear
 from hrca.dmp.resampling import resample_quaternions
 from hrca.episodes.camera_recording import CameraRecording, read_camera_recording
-from hrca.errors import InvalidInputError
+from hrca.errors import HrcaError, InvalidInputError
 from hrca.geometry import quat_continuous
 from hrca.recording import Demonstration, read_demonstration
 from hrca.validation import positive_float
@@ -153,6 +154,22 @@ class ResampledEpisode:
         if self.camera is None or self.frame_indices is None:
             return None
         return self.camera.color[self.frame_indices]
+
+
+class MissingPackageError(HrcaError):
+    """An export needs a Python package that is not installed (the ``export`` extra)."""
+
+
+def require(*modules: str) -> None:
+    """Import `modules`, or MissingPackageError saying what to install."""
+    for module in modules:
+        try:
+            importlib.import_module(module)
+        except ImportError as error:
+            raise MissingPackageError(
+                f"this export needs the Python package {module!r}, which is not installed: "
+                "pip install 'hrca[export]'"
+            ) from error
 
 
 def check_fps(fps: float) -> float:
@@ -305,10 +322,12 @@ __all__ = [
     "WRENCH_NAMES",
     "ExportEpisode",
     "LoadedEpisode",
+    "MissingPackageError",
     "ResampledEpisode",
     "check_fps",
     "frame_at",
     "grid_size",
     "load_episodes",
+    "require",
     "resample",
 ]

@@ -45,6 +45,7 @@ from hrca.episodes.export_episode import (
     ResampledEpisode,
     check_fps,
     load_episodes,
+    require,
     resample,
 )
 from hrca.episodes.output_folder import atomic_folder
@@ -244,6 +245,7 @@ def export_lerobot(
     FileWriteError
         The folder cannot be written.
     """
+    require("pyarrow", "av")
     fps = check_fps(fps)
     if fps != round(fps):
         raise InvalidInputError(f"fps must be a whole number for LeRobot (an integer), got {fps}")

@@ -35,7 +35,7 @@ from typing import Any, Final
 
 import numpy as np
 
-from hrca.episodes.export_episode import ExportEpisode, LoadedEpisode, load_episodes
+from hrca.episodes.export_episode import ExportEpisode, LoadedEpisode, load_episodes, require
 from hrca.errors import InvalidInputError
 from hrca.files import atomic_write, writable_target
 from hrca.geometry import Pose
@@ -135,6 +135,7 @@ def export_mcap(
     FileFormatError, FileWriteError
         A file that is not what it should be; the output cannot be written.
     """
+    require("foxglove")
     target = writable_target(out_file)
     if target.exists() and not overwrite:
         raise InvalidInputError(f"{out_file} exists; pass overwrite=True to replace it")
