@@ -485,11 +485,10 @@ def _read(f: h5py.File, where: str) -> CameraRecording:
     depth_d = _member(frames, "depth", h5py.Dataset, where)
     for dataset, shape in ((times_d, ()), (color_d, (h, w, 3)), (depth_d, (h, w))):
         if dataset.ndim != 1 + len(shape) or dataset.shape[1:] != shape:
+            expected = "(K,)" if not shape else f"(K, {', '.join(map(str, shape))})"
             raise FileFormatError(
-                f"{where}: {dataset.name} has shape {dataset.shape}, expected "
-                f"(K, {', '.join(map(str, shape))}) for the intrinsics' {w}×{h} image".replace(
-                    "(K, )", "(K,)"
-                )
+                f"{where}: {dataset.name} has shape {dataset.shape}, expected {expected} "
+                f"(the intrinsics' image is {w}×{h})"
             )
     if color_d.dtype != np.uint8:
         raise FileFormatError(f"{where}: /frames/color has dtype {color_d.dtype}, expected uint8")

@@ -280,13 +280,11 @@ def export_lerobot(
 
     features = _features(height, width, has_video)
     with atomic_folder(out_dir, overwrite=overwrite) as root:
-        episode_rows, all_stats = _write_data_and_videos(
+        episode_rows, all_stats, video_info = _write_data_and_videos(
             root, resampled, tasks, fps_int, height, width, codec, crf, has_video
         )
-        if has_video:
-            features[VIDEO_KEY]["info"] = _VideoFiles(
-                root, fps_int, height, width, codec, crf
-            ).info()
+        if video_info is not None:
+            features[VIDEO_KEY]["info"] = video_info
         total_frames = sum(len(item) for item in resampled)
         info = {
             "codebase_version": CODEBASE_VERSION,
@@ -377,8 +375,9 @@ def _write_data_and_videos(
     codec: str,
     crf: int,
     has_video: bool,
-) -> tuple[list[dict[str, Any]], dict[str, Any]]:
-    """Write the frame tables and videos; the episode rows and the dataset's stats."""
+) -> tuple[list[dict[str, Any]], dict[str, Any], dict[str, Any] | None]:
+    """Write the frame tables and videos; the episode rows, the dataset's stats and the video
+    feature's info block (None without video)."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
@@ -433,7 +432,8 @@ def _write_data_and_videos(
             videos.close()
     everything = pa.concat_tables(tables)
     dataset_stats = _table_stats(everything, np.concatenate(all_frames) if all_frames else None)
-    return rows, {name: _tolist(stats) for name, stats in dataset_stats.items()}
+    stats_lists = {name: _tolist(stats) for name, stats in dataset_stats.items()}
+    return rows, stats_lists, None if videos is None else videos.info()
 
 
 def _write_tasks(path: Path, tasks: dict[str, int]) -> None:
