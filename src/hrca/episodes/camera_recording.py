@@ -124,10 +124,10 @@ class CameraRecordingWriter:
         Of the colour image; every frame must be ``intrinsics.height × intrinsics.width``.
     T_base_camera : Pose
         The camera's optical frame in the robot's base frame.
-    notes : str
-        Free-form notes.
     overwrite : bool
         Replace an existing file (when the recording is closed).
+    notes : str
+        Free-form notes.
 
     Raises
     ------
@@ -142,9 +142,9 @@ class CameraRecordingWriter:
         path: str | os.PathLike,
         intrinsics: CameraIntrinsics,
         T_base_camera: Pose,
+        overwrite: bool = False,
         *,
         notes: str = "",
-        overwrite: bool = False,
     ) -> None:
         if not isinstance(intrinsics, CameraIntrinsics):
             raise InvalidInputError(f"intrinsics must be a CameraIntrinsics, got {intrinsics!r}")
