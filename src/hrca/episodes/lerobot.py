@@ -252,6 +252,8 @@ def export_lerobot(
     fps_int = round(fps)
     if isinstance(crf, bool) or not isinstance(crf, int) or not 0 <= crf <= 51:
         raise InvalidInputError(f"crf must be an integer in 0..51, got {crf!r}")
+    if Path(out_dir).exists() and not overwrite:  # (before reading every episode)
+        raise InvalidInputError(f"{out_dir} exists; pass overwrite=True to replace it")
     loaded = load_episodes(episodes, allow_incomplete=allow_incomplete, camera="all-or-none")
     indices = [item.episode.index for item in loaded]
     if indices != list(range(len(loaded))):
