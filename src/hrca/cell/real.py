@@ -19,6 +19,7 @@ from hrca.cell.scene_steps import SceneStepSettings
 from hrca.cell.teaching import TeachingSession
 from hrca.control.teaching import TeachingOutcome
 from hrca.devices import Clock
+from hrca.episodes.camera_recording import CameraRecordingWriter
 from hrca.errors import HrcaError
 from hrca.geometry import Pose
 from hrca.vision.pipeline import Detector
@@ -30,14 +31,26 @@ def robot_name(config: CellConfig) -> str:
 
 
 def holes_before_teaching(
-    devices: CellDevices, detector: Detector, events: EventBus | None = None
+    devices: CellDevices,
+    detector: Detector,
+    events: EventBus | None = None,
+    camera_recording: Path | None = None,
 ) -> list[Pose]:
     """The holes (T_base_hole) the camera finds, with only the camera connected (no link is
-    open while the detector runs); none where the cell has no camera."""
+    open while the detector runs); none where the cell has no camera. The frame is kept as
+    the camera recording `camera_recording` where given."""
     if devices.camera is None:
         return []
     with devices.camera:
-        found = detector(devices.camera.capture())
+        frame = devices.camera.capture()
+    if camera_recording is not None:
+        if frame.T_base_camera is None:
+            raise HrcaError("the camera's frame has no extrinsics (T_base_camera) to record")
+        with CameraRecordingWriter(
+            camera_recording, frame.intrinsics, frame.T_base_camera, overwrite=True
+        ) as writer:
+            writer.add(frame.time, frame.color, frame.depth)
+    found = detector(frame)
     holes = [h.T_base_hole for h in found.holes if h.T_base_hole is not None]
     if events is not None:
         text = f"{len(holes)} holes found before teaching"
@@ -51,10 +64,11 @@ def teach_on_cell(
     detector: Detector | None = None,
     events: EventBus | None = None,
     clock: Clock | None = None,
+    camera_recording: Path | None = None,
 ) -> TeachingOutcome:
     """One demonstration on the cell of `config`, recorded to `out`: the holes found first
-    (with `detector`, where the cell has a camera), then pedal to start (hands off) and pedal
-    to end (`TeachingSession`).
+    (with `detector`, where the cell has a camera; its frame kept as `camera_recording`
+    where given), then pedal to start (hands off) and pedal to end (`TeachingSession`).
 
     Raises
     ------
@@ -66,7 +80,11 @@ def teach_on_cell(
         raise HrcaError(f"{config.path}: teaching on the cell needs a [pedal]")
     controller = build_controller(devices, config.ktc, config.safety, config.tool)
     session = TeachingSession(devices, controller, out, robot_name(config), events)
-    holes = [] if detector is None else holes_before_teaching(devices, detector, session.events)
+    holes = (
+        []
+        if detector is None
+        else holes_before_teaching(devices, detector, session.events, camera_recording)
+    )
     with replace(devices, camera=None):  # done with the camera: not connected again
         return session.run(holes)
 

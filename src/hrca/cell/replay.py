@@ -31,6 +31,7 @@ from hrca.control.admittance import SafetyLimits
 from hrca.control.motion import straight_line
 from hrca.devices import Clock, RobotMode, RobotState, SinglePresses, StepSignal, stale
 from hrca.dmp.resampling import resample, resample_quaternions
+from hrca.episodes.reference import is_reference, resolve
 from hrca.errors import FileFormatError, HrcaError, InvalidInputError
 from hrca.geometry import Pose, quat_angle, quat_continuous, quat_rotate
 from hrca.recording import Demonstration, read_demonstration
@@ -691,7 +692,8 @@ _HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 
 def resolve_source(path: str | os.PathLike) -> Source:
     """What PATH names, told by its format (not its name): an HDF5 demonstration file
-    (`read_demonstration`) or a skill's JSON document (`Skill.load`).
+    (`read_demonstration`) or a skill's JSON document (`Skill.load`); or one episode of a
+    dataset, ``DATASET:N`` (`hrca.episodes.reference`), as its trim keeps it.
 
     Raises
     ------
@@ -700,6 +702,11 @@ def resolve_source(path: str | os.PathLike) -> Source:
     FileFormatError
         If it is neither, or damaged.
     """
+    if is_reference(str(path)):
+        _, chosen = resolve(str(path))
+        if len(chosen) != 1:
+            raise InvalidInputError(f"a replay takes one episode, {path} names {len(chosen)}")
+        return chosen[0].demonstration()
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no demonstration or skill file at {path}")

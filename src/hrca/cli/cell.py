@@ -320,10 +320,12 @@ def show_correction(
         console.print(f"{path}: {_describe(learner.correction())}")
 
 
-def teach_on_cell_file(config_path: Path, out: Path, rerun: Path | None) -> None:
+def teach_on_cell_file(
+    config_path: Path, out: Path, rerun: Path | None, camera: Path | None = None
+) -> None:
     """Teach on the real cell of `config_path`: the holes found first (learned detector, if
-    the cell has a camera), pedal to start (hands off), pedal to end; recorded to `rerun`
-    where given."""
+    the cell has a camera; its frame kept as the camera recording `camera` where given),
+    pedal to start (hands off), pedal to end; recorded to `rerun` where given."""
     from hrca.cell.config import load_cell_config
     from hrca.cell.events import EventBus
     from hrca.cell.real import teach_on_cell
@@ -337,7 +339,7 @@ def teach_on_cell_file(config_path: Path, out: Path, rerun: Path | None) -> None
     with _rerun_record(rerun, f"teaching on {config_path}", config) as recorder:
         if recorder is not None:
             recorder.attach(events)
-        teach_on_cell(config, out, detector, events)
+        teach_on_cell(config, out, detector, events, camera_recording=camera)
 
 
 @app.command()

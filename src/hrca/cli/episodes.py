@@ -199,6 +199,7 @@ def add(
 ) -> None:
     """Copy a demonstration file (with its camera recording beside it, NAME.camera.h5) or an
     assembly run's folder into the dataset (created if there is none)."""
+    from hrca.episodes.camera_recording import camera_path
     from hrca.episodes.dataset import DEFAULT_TASK
 
     with clean_errors():
@@ -206,7 +207,7 @@ def add(
         if source.is_dir():
             episode = data.add_run(source, task or DEFAULT_TASK)
         else:
-            camera = source.with_name(source.stem + ".camera.h5")
+            camera = camera_path(source)
             episode = data.add_demonstration(
                 source, task or DEFAULT_TASK, camera if camera.exists() else None
             )
@@ -220,22 +221,34 @@ def _record(
     seed: int,
     person: int,
     idle: float,
+    camera_rate: float,
 ) -> bool | None:
-    """Record one demonstration into `take` on the twin or the cell; whether it ended
+    """Record one demonstration into `take` on the twin (with its camera at `camera_rate`
+    [Hz], 0: none) or on the cell (the camera's frame before teaching); whether it ended
     inserted (None: not known, on the cell)."""
     if backend == "melfa":
         if config is None:
             raise HrcaError("--backend melfa needs --config cell.toml")
         from hrca.cli.cell import teach_on_cell_file
 
-        teach_on_cell_file(config, take.demonstration, None)
+        teach_on_cell_file(config, take.demonstration, None, take.camera)
         return None
     if backend != "sim":
         raise HrcaError(f"backend must be 'sim' or 'melfa', got {backend!r}")
+    from hrca.cell.twin.camera_capture import TwinCameraCapture
     from hrca.cell.twin.teaching import teach_in_twin
 
+    capture = None if camera_rate == 0 else TwinCameraCapture(take.camera, 1 / camera_rate, seed)
     with console.status(f"teaching in the twin (scene {seed}, person {person})"):
-        run = teach_in_twin(seed, person, take.demonstration, idle=(idle, idle))
+        run = teach_in_twin(
+            seed,
+            person,
+            take.demonstration,
+            idle=(idle, idle),
+            scenario=None if capture is None else capture.attach,
+        )
+    if capture is not None:
+        capture.close()
     return run.inserted
 
 
@@ -244,6 +257,12 @@ Person = Annotated[int, typer.Option(min=0, help="Twin: the simulated person's s
 Idle = Annotated[
     float,
     typer.Option(min=0.0, max=10.0, help="Twin: the person's hands off at each end [s]."),
+]
+CameraRate = Annotated[
+    float,
+    typer.Option(
+        min=0.0, max=30.0, help="Twin: camera frames per second recorded beside it (0: none)."
+    ),
 ]
 
 
@@ -255,6 +274,7 @@ def record(
     seed: Seed = 0,
     person: Person = 100,
     idle: Idle = 0.0,
+    camera_rate: CameraRate = 5.0,
     task: Annotated[str | None, typer.Option(help="What is done, in words.")] = None,
 ) -> None:
     """Record a new demonstration episode (the dataset is created if there is none): in the
@@ -264,7 +284,7 @@ def record(
     with clean_errors():
         data = _open(dataset, create=True)
         with data.recording(task or DEFAULT_TASK) as take:
-            success = _record(take, backend, config, seed, person, idle)
+            success = _record(take, backend, config, seed, person, idle, camera_rate)
         episode = data.update(take.index, success=success)
     console.print(
         f"Episode {episode.index}: {episode.status}, {episode.samples} samples, "
@@ -283,6 +303,7 @@ def rerecord(
     seed: Seed = 0,
     person: Person = 100,
     idle: Idle = 0.0,
+    camera_rate: CameraRate = 5.0,
 ) -> None:
     """Record an episode again: the new take replaces it (same number) once complete; an
     unfinished one is kept as an episode of its own and the old take stays."""
@@ -290,7 +311,7 @@ def rerecord(
         data = _open(dataset)
         number = data.last().index if number is None else number
         with data.rerecording(number) as take:
-            success = _record(take, backend, config, seed, person, idle)
+            success = _record(take, backend, config, seed, person, idle, camera_rate)
         if not take.replaced:
             raise HrcaError(
                 f"the new take did not finish: episode {number} stays as it was, the unfinished "
@@ -301,3 +322,72 @@ def rerecord(
         f"Episode {episode.index} re-recorded: {episode.status}, {episode.samples} samples, "
         f"{episode.duration_s:.2f} s"
     )
+
+
+FORMATS = ("lerobot", "robomimic", "mcap")
+
+
+@episodes_app.command(name="export")
+def export_episodes(
+    dataset: Dataset,
+    out: Annotated[
+        Path, typer.Option(help="LeRobot: a new folder; robomimic: FILE.hdf5; MCAP: FILE.mcap.")
+    ],
+    format: Annotated[str, typer.Option(help="lerobot, robomimic or mcap.")] = "lerobot",
+    episodes: Annotated[
+        str, typer.Option(help="Which: all, N, N,M or A-B (demonstrations only).")
+    ] = "all",
+    fps: Annotated[
+        float | None,
+        typer.Option(help="Frames per second of the export (LeRobot 30, robomimic 20)."),
+    ] = None,
+    allow_incomplete: Annotated[
+        bool, typer.Option(help="Export recordings that never finished too.")
+    ] = False,
+    overwrite: Annotated[bool, typer.Option(help="Replace an existing export.")] = False,
+) -> None:
+    """Export demonstrations, trimmed as the index says, to LeRobot v3.0 (parquet + video),
+    robomimic (HDF5) or MCAP (Foxglove), numbered 0..N−1 in the dataset's order
+    (docs/exports.md)."""
+    from hrca.episodes.export_episode import ExportEpisode
+    from hrca.episodes.reference import resolve
+
+    with clean_errors():
+        if format not in FORMATS:
+            raise HrcaError(f"--format must be one of {list(FORMATS)}, got {format!r}")
+        _, chosen = resolve(f"{dataset}:{episodes}")
+        demonstrations = [e for e in chosen if e.kind == "demonstration"]
+        if not allow_incomplete:
+            demonstrations = [e for e in demonstrations if e.status == "complete"]
+        left = [e.index for e in chosen if e not in demonstrations]
+        if not demonstrations:
+            raise HrcaError(f"no complete demonstration among episodes {episodes} of {dataset}")
+        items = [
+            ExportEpisode(
+                number,
+                e.file,
+                e.camera_file,
+                e.task,
+                e.success,
+                None if e.trim is None else (e.trim.start, e.trim.end),
+            )
+            for number, e in enumerate(demonstrations)
+        ]
+        options = {"allow_incomplete": allow_incomplete, "overwrite": overwrite}
+        with console.status(f"exporting {len(items)} episodes to {format}"):
+            if format == "lerobot":
+                from hrca.episodes.lerobot import export_lerobot
+
+                written = export_lerobot(items, out, fps or 30.0, **options)
+            elif format == "robomimic":
+                from hrca.episodes.robomimic import export_robomimic
+
+                written = export_robomimic(items, out, fps or 20.0, **options)
+            else:
+                from hrca.episodes.mcap_export import export_mcap
+
+                written = export_mcap(items, out, **options)
+    numbers = ", ".join(f"{e.index}→{n}" for n, e in enumerate(demonstrations))
+    console.print(f"Exported {len(items)} episodes ({numbers}) to {written}")
+    if left:
+        console.print(f"Left out (runs or unfinished): {left}")

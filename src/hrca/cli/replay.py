@@ -15,7 +15,10 @@ from hrca.errors import HrcaError
 
 @app.command()
 def replay(
-    path: Annotated[Path, typer.Argument(help="Demonstration (HDF5) or skill (JSON) file.")],
+    path: Annotated[
+        Path,
+        typer.Argument(help="Demonstration (HDF5), skill (JSON), or an episode: DATASET:N."),
+    ],
     backend: Backend = "sim",
     config: CellFile = None,
     seed: Annotated[int, typer.Option(min=0, help="Scene seed in the twin.")] = 0,

@@ -41,6 +41,7 @@ from typing import Any, Final
 
 import numpy as np
 
+from hrca.episodes.camera_recording import camera_path
 from hrca.errors import FileFormatError, HrcaError, InvalidInputError
 from hrca.files import make_folder
 from hrca.jsonfile import read_json, read_json_object, write_json
@@ -55,7 +56,6 @@ KINDS: Final = ("demonstration", "assembly")
 STATUSES: Final = ("recording", "complete", "incomplete", "deleting")
 #: The task an episode is of unless told otherwise.
 DEFAULT_TASK: Final = "insert the bolt into the hole"
-_CAMERA_SUFFIX: Final = ".camera.h5"
 
 
 class EpisodeNotFoundError(InvalidInputError):
@@ -467,9 +467,7 @@ class EpisodeDataset:
         document["next_index"] = number + 1
         target = self.folder / _demonstration_name(number)
         moves = [(self.folder / pending["path"], target)]
-        moves.append(
-            (self.folder / pending["camera"], target.with_name(target.stem + _CAMERA_SUFFIX))
-        )
+        moves.append((self.folder / pending["camera"], camera_path(target)))
         for source, destination in moves:
             for a, b in ((source, destination), (_partial(source), _partial(destination))):
                 if a.exists():
@@ -491,7 +489,7 @@ class EpisodeDataset:
         old = _episode(self.folder, entry, str(self.index_path))
         new_camera = self.folder / pending["camera"]
         if new_camera.exists() or _partial(new_camera).exists():
-            camera = old.camera or old.path.with_name(old.path.stem + _CAMERA_SUFFIX)
+            camera = old.camera or camera_path(old.path)
             for path in (camera, _partial(camera)):
                 path.unlink(missing_ok=True)
             os.replace(new_camera if new_camera.exists() else _partial(new_camera), camera)
@@ -539,7 +537,7 @@ class EpisodeDataset:
             number = document["next_index"]
             document["next_index"] = number + 1
             path = self.folder / _demonstration_name(number)
-            take = NewTake(number, path, path.with_name(path.stem + _CAMERA_SUFFIX))
+            take = NewTake(number, path, camera_path(path))
             document["episodes"].append(
                 {
                     "index": number,
@@ -587,7 +585,7 @@ class EpisodeDataset:
             if entry["status"] == "recording" or entry.get("pending"):
                 raise InvalidInputError(f"episode {index} is being recorded now")
             name = Path(entry["path"]).stem + ".rerecord"
-            pending = {"path": name + ".h5", "camera": name + _CAMERA_SUFFIX}
+            pending = {"path": name + ".h5", "camera": camera_path(name + ".h5").name}
             if calibration is not None:
                 pending["fields"] = {"calibration": calibration}
             for leftover in (self.folder / pending["path"], self.folder / pending["camera"]):

@@ -27,6 +27,7 @@ from numpy.typing import NDArray
 from hrca.dmp.resampling import resample as resample_linear
 from hrca.dmp.resampling import resample_quaternions
 from hrca.episodes.camera_recording import CameraRecording, read_camera_recording
+from hrca.episodes.dataset import cut
 from hrca.errors import HrcaError, InvalidInputError
 from hrca.geometry import quat_continuous
 from hrca.recording import Demonstration, read_demonstration
@@ -58,6 +59,8 @@ class ExportEpisode:
         What the episode does, e.g. ``"insert the bolt into the hole"``.
     success : bool or None
         Whether the insertion succeeded (None: not known).
+    span : (float, float) or None
+        The part exported, from and to [s, the demonstration's clock] (a trim); None: all.
     """
 
     index: int
@@ -65,6 +68,7 @@ class ExportEpisode:
     camera: Path | None
     task: str
     success: bool | None = None
+    span: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         if isinstance(self.index, bool) or not isinstance(self.index, int) or self.index < 0:
@@ -229,6 +233,8 @@ def load_episodes(
                     + (hint if partial.is_file() else "")
                 )
         demonstration = read_demonstration(episode.demonstration)
+        if episode.span is not None:
+            demonstration = cut(demonstration, *episode.span)
         if not demonstration.complete and not allow_incomplete:
             raise InvalidInputError(
                 f"episode {episode.index}: {episode.demonstration} is incomplete (its writer "
