@@ -72,19 +72,24 @@ class CellConfig:
     devices : dict of str to DeviceConfig
         One config per configured role (`hrca.devices.config.ROLES`); robot and force_torque
         always.
-    tool : ToolLoad
-        What hangs below the F/T sensor: mass [kg], centre of mass (3,) [m], sensor frame.
+    tool : ToolLoad or None
+        What hangs below the F/T sensor: mass [kg], centre of mass (3,) [m], sensor frame;
+        None where the file gives none (the load measured by ``hrca calibrate tool`` and kept
+        in the cell's calibration file is used then: `hrca.cell.calibration.session_tool`).
     ktc : KTCGains
         The KTC's gains.
     safety : SafetyLimits
         The KTC's safety limits.
+    tool_name : str or None
+        The tool's name (``[tool] name``), which the calibration file records its load for.
     """
 
     path: Path
     devices: dict[str, DeviceConfig]
-    tool: ToolLoad
+    tool: ToolLoad | None
     ktc: KTCGains
     safety: SafetyLimits
+    tool_name: str | None = None
 
     def device(self, role: str) -> DeviceConfig | None:
         """The config of the device playing `role`, or None if the cell has none."""
@@ -119,13 +124,16 @@ def load_cell_config(path: str | Path) -> CellConfig:
         table = root.table(role, required=role in REQUIRED)
         if table is not None:
             devices[role] = _device(role, table)
+    tool_table = root.table("tool", required=False) or ConfigTable({}, "tool", root.file)
     config = CellConfig(
         path=path,
         devices=devices,
-        tool=_read(root, "tool", read_tool, required=True),
+        tool=read_tool(tool_table),
         ktc=_read(root, "ktc", read_ktc),
         safety=_read(root, "safety", read_safety),
+        tool_name=tool_table.text("name", None),
     )
+    tool_table.finish()
     root.finish()
     return config
 
@@ -145,9 +153,11 @@ def _read(root: ConfigTable, name: str, read, required: bool = False):
     return value
 
 
-def read_tool(table: ConfigTable) -> ToolLoad:
+def read_tool(table: ConfigTable) -> ToolLoad | None:
     """``[tool]``: mass [kg] and centre of mass (3,) [m], sensor frame, of what hangs below the
-    sensor."""
+    sensor; None where the table gives neither (both or none)."""
+    if not table.has("mass_kg") and not table.has("centre_of_mass_m"):
+        return None
     return ToolLoad(
         table.number("mass_kg", minimum=0.0, open_=False),
         table.vector("centre_of_mass_m", (3,)),

@@ -12,6 +12,7 @@ from hrca.assembly.correction import CalibrationLearner
 from hrca.assembly.skill import Skill
 from hrca.assembly.task import TaskOutcome, TaskSettings
 from hrca.cell.assembly import AssemblySession
+from hrca.cell.calibration import cell_tool_load
 from hrca.cell.config import CellConfig
 from hrca.cell.devices import CellDevices, Wrap, build_controller, build_devices
 from hrca.cell.events import EventBus, Message
@@ -54,17 +55,20 @@ def teach_on_cell(
 ) -> TeachingOutcome:
     """One demonstration on the cell of `config`, recorded to `out`: the holes found first
     (with `detector`, where the cell has a camera), then pedal to start (hands off) and pedal
-    to end (`TeachingSession`).
+    to end (`TeachingSession`). The tool's load is the cell file's, else the one calibrated
+    for the tool (`hrca.cell.calibration.session_tool`).
 
     Raises
     ------
     HrcaError
-        If the cell has no pedal, a device fails, or the pedal is not pressed in time.
+        If the cell has no pedal or no tool load, a device fails, or the pedal is not
+        pressed in time.
     """
+    tool = cell_tool_load(config)
     devices = build_devices(config, clock)
     if devices.pedal is None:
         raise HrcaError(f"{config.path}: teaching on the cell needs a [pedal]")
-    controller = build_controller(devices, config.ktc, config.safety, config.tool)
+    controller = build_controller(devices, config.ktc, config.safety, tool)
     session = TeachingSession(devices, controller, out, robot_name(config), events)
     holes = [] if detector is None else holes_before_teaching(devices, detector, session.events)
     with replace(devices, camera=None):  # done with the camera: not connected again

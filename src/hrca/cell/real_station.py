@@ -15,6 +15,7 @@ from numpy.typing import NDArray
 from hrca.assembly.skill import Skill
 from hrca.assembly.task import TaskSettings
 from hrca.cell.assembly import AssemblySession
+from hrca.cell.calibration import cell_tool_load
 from hrca.cell.config import CellConfig
 from hrca.cell.devices import Wrap, build_controller, build_devices
 from hrca.cell.events import EventBus
@@ -49,6 +50,7 @@ class RealStationCell(StationCell):
         self._kinematics: ArmKinematics | None = None
 
     def teach(self, wrap: Wrap, out: Path, events: EventBus) -> TeachingOutcome:
+        tool = cell_tool_load(self.config)  # the cell file's, else the calibrated one
         devices = build_devices(self.config)
         if devices.pedal is None:
             raise HrcaError(f"{self.config.path}: teaching on the cell needs a [pedal]")
@@ -57,7 +59,7 @@ class RealStationCell(StationCell):
             holes = holes_before_teaching(devices, self.detector, events)
         devices = replace(devices, camera=None)  # done with the camera: not connected again
         c = self.config
-        controller = build_controller(devices, c.ktc, c.safety, c.tool)
+        controller = build_controller(devices, c.ktc, c.safety, tool)
         with devices:
             session = TeachingSession(wrap(devices), controller, out, robot_name(c), events)
             return session.run(holes)

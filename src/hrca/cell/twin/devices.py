@@ -7,9 +7,9 @@ import numpy as np
 
 from hrca.cell.devices import CellDevices
 from hrca.control.admittance import ToolLoad
-from hrca.control.gravity import estimate_tool_load
 from hrca.control.motion import move_to
-from hrca.geometry import Pose, quat_exp, quat_multiply
+from hrca.control.tool_calibration import CALIBRATION_TILTS, fit_tool_load, tilted_poses
+from hrca.geometry import Pose
 from hrca.randomness import Stream, stream
 from hrca.sim.camera import SimRGBDCamera
 from hrca.sim.cell import SimCell, SimClock
@@ -17,10 +17,6 @@ from hrca.sim.ft_sensor import SimForceTorqueSensor
 from hrca.sim.gripper import SimGripper
 from hrca.sim.pedal import SimStepSignal
 from hrca.sim.robot import SimRobot
-
-#: Tilts of the tool (rotation vectors [rad], base frame) for the tool-load calibration.
-CALIBRATION_TILTS = ((0.0, 0.0, 0.0), (0.6, 0.0, 0.0), (0.0, 0.6, 0.0), (-0.5, 0.0, 0.4))
-
 
 def twin_devices(
     cell: SimCell, noise_seed: int, camera: bool = True, calibration_error: Pose | None = None
@@ -42,13 +38,14 @@ def twin_devices(
 
 
 def calibrate_tool_load(robot: SimRobot, sensor: SimForceTorqueSensor) -> ToolLoad:
-    """Hold the tool still in a few orientations (`CALIBRATION_TILTS`), read the sensor, and
-    estimate the tool's load (`estimate_tool_load`); returns to the start pose."""
+    """Hold the tool still in a few orientations (`CALIBRATION_TILTS`, `tilted_poses`), read
+    the sensor with the sensor's orientation from the twin's ground truth, and estimate the
+    tool's load (`fit_tool_load`); returns to the start pose. (The cell's own calibration,
+    through the device interfaces only, is `hrca.control.tool_calibration`'s.)"""
     cell = robot.cell
     start = robot.state().tool
     orientations, wrenches = [], []
-    for tilt in CALIBRATION_TILTS:
-        goal = Pose(start.position, quat_multiply(quat_exp(0.5 * np.array(tilt)), start.quaternion))
+    for goal in tilted_poses(start, CALIBRATION_TILTS):
         move_to(robot, goal, speed=0.2, settle=60 * robot.period)
         cell.advance(0.05)
         readings = []
@@ -58,5 +55,4 @@ def calibrate_tool_load(robot: SimRobot, sensor: SimForceTorqueSensor) -> ToolLo
         orientations.append(cell.T_base_sensor().quaternion)
         wrenches.append(np.mean(readings, axis=0))
     move_to(robot, start, speed=0.2, settle=60 * robot.period)
-    load, _ = estimate_tool_load(np.array(orientations), np.array(wrenches))
-    return load
+    return fit_tool_load(np.array(orientations), np.array(wrenches)).load
