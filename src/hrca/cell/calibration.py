@@ -24,8 +24,16 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hrca.cell.config import CellConfig
-from hrca.control.admittance import ToolLoad
-from hrca.control.tool_calibration import StaticReadings, ToolLoadFit
+from hrca.cell.devices import CellDevices
+from hrca.control.admittance import SafetyLimits, ToolLoad
+from hrca.control.tool_calibration import (
+    StaticReadings,
+    ToolLoadFit,
+    calibration_tilts,
+    fit_tool_load,
+    measure_static_poses,
+    tilted_poses,
+)
 from hrca.errors import FileFormatError, HrcaError, InvalidInputError
 from hrca.geometry import Pose
 from hrca.jsonfile import JsonDocument
@@ -452,6 +460,63 @@ def session_tool(
             f"tool is now {tool_id!r}: run `hrca calibrate tool --config {config.path}` again"
         )
     return calibration.tool.load, f"calibration of {calibration.tool.measured}"
+
+
+#: The tool's default turn at each calibration pose [rad] (25°).
+TOOL_TILT = float(np.radians(25.0))
+
+
+def calibrate_tool(
+    devices: CellDevices,
+    tool_id: tuple[str, str],
+    cell_file: CellFileStamp | None = None,
+    limits: SafetyLimits | None = None,
+    n_poses: int = 6,
+    angle: float = TOOL_TILT,
+    settle: float = 1.0,
+    samples: int = 200,
+) -> tuple[ToolCalibration, BiasCalibration]:
+    """Measure the tool's load on connected `devices`: `n_poses` ≥ 3 static poses with the
+    tool turned by `angle` [rad] about its own point from where it is
+    (`calibration_tilts`), reached slowly along straight lines within `limits`, `settle` [s]
+    there and `samples` cycles averaged (`measure_static_poses`), then fitted
+    (`fit_tool_load`); the robot ends where it started. Returns the tool's entry (for
+    `tool_id`, see `cell_tool_id`) and the bias found with it (taken at the start pose).
+
+    Raises
+    ------
+    InvalidInputError
+        For fewer than 3 poses, poses outside the workspace, or poses too alike to fit.
+    HrcaError
+        If the robot refuses a step (it holds) or the sensor reads broken values.
+    """
+    robot, sensor = devices.robot, devices.sensor
+    start = robot.state().tool
+    poses = tilted_poses(start, calibration_tilts(n_poses, angle))
+    readings = measure_static_poses(
+        robot, sensor, poses, limits, settle=settle, samples=samples
+    )
+    fit = fit_tool_load(readings.q_base_sensor, readings.wrenches)
+    tool = ToolCalibration.from_fit(fit, readings, tool_id, cell_file)
+    return tool, BiasCalibration(tool.measured, tool.bias.copy(), start, cell_file)
+
+
+def camera_from_cell_file(config: CellConfig) -> CameraCalibration:
+    """The cell file's camera extrinsics (``[camera.T_base_camera]``) as the camera's entry,
+    method ``"cell file"``, dated now.
+
+    Raises
+    ------
+    HrcaError
+        If the cell has no camera or its table gives no T_base_camera.
+    """
+    camera = config.device("camera")
+    T_base_camera = getattr(camera, "T_base_camera", None)
+    if T_base_camera is None:
+        raise HrcaError(f"{config.path}: no [camera] with a T_base_camera to record")
+    return CameraCalibration(
+        utc_now(), T_base_camera, "cell file", cell_file=CellFileStamp.of(config.path)
+    )
 
 
 def cell_tool_load(config: CellConfig) -> ToolLoad:

@@ -2,6 +2,7 @@
 the entry point; each module adds its commands to it."""
 
 from hrca.cli import (  # noqa: F401  (register)
+    calibrate,
     cell,
     experiments,
     panel,

@@ -353,7 +353,8 @@ def teach(
 def check(
     config: Annotated[Path, typer.Option(help="Cell file (TOML).")],
 ) -> None:
-    """Connect to each device of a real cell in turn and report what works."""
+    """Connect to each device of a real cell in turn and report what works, then whether the
+    calibration kept beside the cell file still fits it (warnings, in yellow, do not fail)."""
     from hrca.cell.check import check_cell
     from hrca.cell.config import load_cell_config
 
@@ -369,8 +370,13 @@ def check(
         table.add_column(column, overflow="fold")
     for report in reports:
         figures = ", ".join(f"{k} {v:.4g}" for k, v in report.figures.items())
-        ok = Text("yes") if report.ok else Text("no", style="red")
-        table.add_row(report.name, ok, report.message, figures)
+        if not report.ok:
+            ok, message = Text("no", style="red"), Text(report.message)
+        elif report.warning:
+            ok, message = Text("warn", style="yellow"), Text(report.message, style="yellow")
+        else:
+            ok, message = Text("yes"), Text(report.message)
+        table.add_row(report.name, ok, message, figures)
     console.print(table)
     if not all(report.ok for report in reports):
         raise typer.Exit(1)

@@ -117,7 +117,7 @@ def measure_static_poses(
     poses: Sequence[Pose],
     limits: SafetyLimits | None = None,
     speed: float = 0.05,
-    angular_speed: float = 0.2,
+    angular_speed: float = 0.3,
     settle: float = 1.0,
     samples: int = 200,
 ) -> StaticReadings:
