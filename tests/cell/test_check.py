@@ -1,15 +1,29 @@
 """`check_cell` against the fakes: every configured device is connected in turn and
-reported on; one that fails does not hide the others."""
+reported on; one that fails does not hide the others; the calibration kept beside the cell
+file is checked last (warnings: none kept, another cell file, another tool, and the wrench at
+rest off the calibrated tool's weight)."""
 
 import socket
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from rich.console import Console
 from typer.testing import CliRunner
 
-from hrca.cell.check import check_cell
+from hrca.cell.calibration import (
+    CellCalibration,
+    CellFileStamp,
+    ToolCalibration,
+    calibration_path,
+    cell_tool_id,
+)
+from hrca.cell.check import FORCE_TOLERANCE_N, TORQUE_TOLERANCE_NM, check_cell
 from hrca.cell.config import load_cell_config
 from hrca.cli import app
+from hrca.control.admittance import ToolLoad
+from hrca.control.tool_calibration import ToolLoadFit
+from hrca.geometry import Pose
 
 CELL = """
 version = 1
@@ -45,7 +59,7 @@ def test_check_reports_each_device(tmp_path, fake_melfa, fake_netft):
     path = tmp_path / "cell.toml"
     path.write_text(CELL.format(robot_port=fake_melfa.port, ft_port=fake_netft.port))
     reports = {report.name: report for report in check_cell(load_cell_config(path))}
-    assert list(reports) == ["robot", "force_torque", "camera", "pedal", "gripper"]
+    assert list(reports) == ["robot", "force_torque", "camera", "pedal", "gripper", "calibration"]
     robot = reports["robot"]
     assert robot.ok
     assert robot.figures["x_mm"] == pytest.approx(400.0, abs=1e-3)
@@ -64,13 +78,17 @@ def test_check_reports_each_device(tmp_path, fake_melfa, fake_netft):
     assert not pedal.ok
     assert "cannot open the pedal /dev/input/no-such-pedal" in pedal.message
     assert reports["gripper"].message == "not configured"
+    calibration = reports["calibration"]
+    assert calibration.ok
+    assert calibration.warning
+    assert calibration.message.startswith(f"no calibration file {calibration_path(path)}")
 
 
 def test_check_reads_the_hand_without_moving_it(tmp_path, fake_melfa, fake_netft):
     path = tmp_path / "cell.toml"
     cell = CELL + "[gripper]\nopen_output = 900\nclose_output = 901\nclosed_input = 901\n"
     path.write_text(cell.format(robot_port=fake_melfa.port, ft_port=fake_netft.port))
-    gripper = check_cell(load_cell_config(path))[-1]
+    gripper = check_cell(load_cell_config(path))[4]
     assert gripper.ok
     assert gripper.message == "hand with check inputs [901]: not closed"
     assert fake_melfa.outputs == {}
@@ -121,3 +139,114 @@ def test_hrca_check_prints_one_table_and_cuts_nothing(tmp_path, fake_melfa):
     message = cells.replace(" ", "")  # as wrapped and folded into the column
     assert f"cannotopenthepedal{LONG_PEDAL}:" in message
     assert f"istheNetF/Tat127.0.0.1:{port}on" in message
+
+
+#: The stored load of the tests below: 1 kg, its centre of mass 1 cm along x and 5 cm along
+#: z of the sensor, and the sensor's bias then.
+MASS, COM = 1.0, np.array([0.01, 0.0, 0.05])
+BIAS = np.array([0.5, -0.3, 1.0, 0.02, -0.01, 0.005])
+#: What the sensor reads at rest with the fake's tool (tool z down: the fake robot's A = π):
+#: the weight along +z of the sensor, 9.81 N, and its torque c × f = (0, −0.0981, 0) N·m.
+AT_REST = np.array([0.0, 0.0, 9.81, 0.0, -0.0981, 0.0]) + BIAS
+
+
+def store(path, tool_id=None, stamp=None, measured="2026-12-20T09:00:00+00:00"):
+    """A calibration beside the cell file `path` with the load above (for its tool now)."""
+    config = load_cell_config(path)
+    readings = SimpleNamespace(
+        T_base_tool=[Pose([0.4, 0.0, 0.4], [0.0, 1.0, 0.0, 0.0])] * 3,
+        q_base_sensor=np.tile([0.0, 1.0, 0.0, 0.0], (3, 1)),
+        wrenches=np.tile(AT_REST, (3, 1)),
+    )
+    fit = ToolLoadFit(ToolLoad(MASS, COM), BIAS, 0.01, 0.001)
+    tool = ToolCalibration.from_fit(
+        fit,
+        readings,
+        tool_id or cell_tool_id(config),
+        stamp or CellFileStamp.of(path),
+        measured,
+    )
+    CellCalibration(tool).save(calibration_path(path))
+
+
+def calibration_row(path):
+    return check_cell(load_cell_config(path))[-1]
+
+
+def test_a_calibration_that_fits_gives_no_warning(tmp_path, fake_melfa, fake_netft):
+    fake_netft.wrench = AT_REST + np.array([0.5, 0.0, -0.5, 0.0, 0.03, 0.0])  # within the tolerance
+    path = tmp_path / "cell.toml"
+    path.write_text(CELL.format(robot_port=fake_melfa.port, ft_port=fake_netft.port))
+    store(path)
+    row = calibration_row(path)
+    assert row.ok, row.message
+    assert not row.warning, row.message
+    assert "tool 2026-12-20T09:00:00+00:00" in row.message
+    assert row.figures["force_error_n"] == pytest.approx(np.hypot(0.5, 0.5), abs=1e-4)
+    assert row.figures["torque_error_nm"] == pytest.approx(0.03, abs=1e-4)
+
+
+def test_a_changed_load_is_measured_at_rest(tmp_path, fake_melfa, fake_netft):
+    heavier = AT_REST + np.array([0.0, 0.0, 0.3 * 9.81, 0.0, -0.3 * 0.0981, 0.0])  # 0.3 kg more
+    fake_netft.wrench = heavier
+    path = tmp_path / "cell.toml"
+    path.write_text(CELL.format(robot_port=fake_melfa.port, ft_port=fake_netft.port))
+    store(path)
+    row = calibration_row(path)
+    assert row.ok
+    assert row.warning
+    assert row.figures["force_error_n"] == pytest.approx(0.3 * 9.81, abs=1e-4)
+    assert row.figures["force_error_n"] > FORCE_TOLERANCE_N
+    assert "the tool (or its load) changed; calibrate again" in row.message
+    shifted = AT_REST + np.array(
+        [0.0, 0.0, 0.0, 0.0, -2.5 * TORQUE_TOLERANCE_NM, 0.0]
+    )  # the CoM moved
+    fake_netft.wrench = shifted
+    row = calibration_row(path)
+    assert row.warning
+    assert "the tool (or its load) changed" in row.message
+    assert row.figures["torque_error_nm"] == pytest.approx(2.5 * TORQUE_TOLERANCE_NM, abs=1e-4)
+
+
+def test_a_changed_cell_file_and_a_changed_tool_are_warned_of(tmp_path, fake_melfa, fake_netft):
+    fake_netft.wrench = AT_REST
+    path = tmp_path / "cell.toml"
+    cell = CELL.format(robot_port=fake_melfa.port, ft_port=fake_netft.port)
+    path.write_text(cell)
+    store(path)
+    path.write_text(cell.replace("max_lost = 50", "max_lost = 40"))  # the tool's table as it was
+    row = calibration_row(path)
+    assert row.warning
+    assert "tool calibrated 2026-12-20T09:00:00+00:00 with another cell file" in row.message
+    assert "the tool changed" not in row.message
+    path.write_text(cell.replace("[tool]\n", '[tool]\nname = "gripper B"\n'))
+    row = calibration_row(path)
+    assert "the tool changed since its load was calibrated" in row.message
+    assert "'gripper B' now, by name" in row.message
+
+
+def test_without_the_robot_nothing_is_measured(tmp_path, fake_netft):
+    port = closed_udp_port()
+    path = tmp_path / "cell.toml"
+    path.write_text(CELL.format(robot_port=port, ft_port=fake_netft.port))
+    store(path)
+    reports = check_cell(load_cell_config(path))
+    assert not reports[0].ok
+    assert reports[-1].ok
+    assert not reports[-1].warning
+    assert reports[-1].figures == {}
+
+
+def test_hrca_check_shows_a_warning_in_yellow_and_passes(
+    tmp_path, fake_melfa, fake_netft, monkeypatch
+):
+    terminal = Console(markup=False, force_terminal=True, color_system="standard", width=200)
+    monkeypatch.setattr("hrca.cli.cell.console", terminal)  # colours, as on a terminal
+    path = tmp_path / "cell.toml"
+    cell = CELL.format(robot_port=fake_melfa.port, ft_port=fake_netft.port)
+    path.write_text(cell.split("[pedal]")[0])  # every device works
+    result = CliRunner().invoke(app, ["check", "--config", str(path)])
+    assert result.exit_code == 0, result.output
+    row = next(line for line in result.output.splitlines() if "calibration" in line)
+    assert "\x1b[33mwarn" in row  # yellow
+    assert "no calibration file" in result.output

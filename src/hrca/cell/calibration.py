@@ -317,7 +317,9 @@ class CameraCalibration:
         document = _object(where, document)
         method = _text(where, document, "method")
         if method not in CAMERA_METHODS:
-            raise InvalidInputError(f"{where}.method must be one of {CAMERA_METHODS}, got {method!r}")
+            raise InvalidInputError(
+                f"{where}.method must be one of {CAMERA_METHODS}, got {method!r}"
+            )
         views = _get(where, document, "views")
         if not isinstance(views, list):
             raise InvalidInputError(f"{where}.views must be a list, got {views!r}")
@@ -433,9 +435,7 @@ class CellCalibration(JsonDocument):
         )
 
 
-def session_tool(
-    config: CellConfig, calibration: CellCalibration | None
-) -> tuple[ToolLoad, str]:
+def session_tool(config: CellConfig, calibration: CellCalibration | None) -> tuple[ToolLoad, str]:
     """The tool load a session on the cell of `config` uses, and where it came from: the cell
     file's ``[tool]`` where it gives a mass (``"cell file"``), else the stored calibration's
     if it is of the same tool (``"calibration of <date>"``).
@@ -493,9 +493,7 @@ def calibrate_tool(
     robot, sensor = devices.robot, devices.sensor
     start = robot.state().tool
     poses = tilted_poses(start, calibration_tilts(n_poses, angle))
-    readings = measure_static_poses(
-        robot, sensor, poses, limits, settle=settle, samples=samples
-    )
+    readings = measure_static_poses(robot, sensor, poses, limits, settle=settle, samples=samples)
     fit = fit_tool_load(readings.q_base_sensor, readings.wrenches)
     tool = ToolCalibration.from_fit(fit, readings, tool_id, cell_file)
     return tool, BiasCalibration(tool.measured, tool.bias.copy(), start, cell_file)
@@ -556,9 +554,7 @@ def _date(where: str, document: dict[str, Any]) -> str:
     return value
 
 
-def _number(
-    where: str, document: dict[str, Any], name: str, minimum: float | None = None
-) -> float:
+def _number(where: str, document: dict[str, Any], name: str, minimum: float | None = None) -> float:
     value = _get(where, document, name)
     if isinstance(value, bool) or not isinstance(value, int | float) or not np.isfinite(value):
         raise InvalidInputError(f"{where}.{name} must be a finite number, got {value!r}")

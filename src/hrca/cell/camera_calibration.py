@@ -72,10 +72,14 @@ def mean_pose(poses: list[Pose]) -> Pose:
     quaternions = np.array([p.quaternion for p in poses])
     _, vectors = np.linalg.eigh(quaternions.T @ quaternions)
     q = vectors[:, -1]
-    return Pose(np.mean([p.position for p in poses], axis=0), quat_normalize(q * np.sign(q[0] or 1)))
+    return Pose(
+        np.mean([p.position for p in poses], axis=0), quat_normalize(q * np.sign(q[0] or 1))
+    )
 
 
-def camera_from_images(folder: str | Path, cell_file: str | Path | None = None) -> CameraCalibration:
+def camera_from_images(
+    folder: str | Path, cell_file: str | Path | None = None
+) -> CameraCalibration:
     """T_base_camera from the ChArUco views of `folder` (its ``views.json``, see the module),
     as the camera's entry (method ``"charuco"``, dated now): each view's image name, board
     pose in the camera, corners and rms reprojection [px], and T_base_board or T_base_flange

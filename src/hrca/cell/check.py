@@ -176,13 +176,12 @@ def check_calibration(config: CellConfig, clock: Clock | None = None) -> DeviceR
     stamp = CellFileStamp.of(config.path)
     parts = {"tool": calibration.tool, "bias": calibration.bias, "camera": calibration.camera}
     for part, entry in parts.items():
-        if entry is not None and entry.cell_file is not None:
-            if entry.cell_file.sha256 != stamp.sha256:
-                warnings.append(
-                    f"{part} calibrated {entry.measured} with another cell file (it was "
-                    f"modified {entry.cell_file.modified}, is now {stamp.modified}): check it "
-                    "or calibrate again"
-                )
+        was = None if entry is None else entry.cell_file
+        if was is not None and was.sha256 != stamp.sha256:
+            warnings.append(
+                f"{part} calibrated {entry.measured} with another cell file (it was "
+                f"modified {was.modified}, is now {stamp.modified}): check it or calibrate again"
+            )
     tool = calibration.tool
     figures: dict[str, float] = {}
     if tool is None:
@@ -221,7 +220,8 @@ def _rest_errors(
     """Connect the robot and the F/T sensor, hold, and compare the mean wrench at rest, less
     the stored bias, with the stored tool's weight: the errors' norms [N], [N·m]."""
     tool, latest = calibration.tool, calibration.latest_bias()
-    assert tool is not None and latest is not None
+    assert tool is not None
+    assert latest is not None
     built: dict[str, Device] = {}
     with contextlib.ExitStack() as stack:
         for role in ("robot", "force_torque"):

@@ -18,6 +18,7 @@ from hrca.sim.gripper import SimGripper
 from hrca.sim.pedal import SimStepSignal
 from hrca.sim.robot import SimRobot
 
+
 def twin_devices(
     cell: SimCell, noise_seed: int, camera: bool = True, calibration_error: Pose | None = None
 ) -> CellDevices:
