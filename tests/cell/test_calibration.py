@@ -21,6 +21,7 @@ from hrca.cell.calibration import (
     cell_tool_id,
     session_tool,
 )
+from hrca.cell.check import check_calibration
 from hrca.cell.config import load_cell_config
 from hrca.cell.devices import CellDevices
 from hrca.cell.twin.devices import twin_devices
@@ -348,3 +349,24 @@ def test_hrca_calibrate_camera_solves_charuco_images(tmp_path):
     missing = CliRunner().invoke(app, args)
     assert missing.exit_code == 1
     assert "cannot read the image" in missing.output
+
+
+def test_the_check_of_the_file_alone(tmp_path):
+    cell, calibration = full_calibration(tmp_path)
+    config = load_cell_config(cell)
+    none = check_calibration(config)
+    assert none.ok
+    assert none.warning
+    assert "no calibration file" in none.message
+    calibration.save(calibration_path(cell))
+    fits = check_calibration(config)  # nothing measured: no robot in reach
+    assert fits.ok
+    assert not fits.warning, fits.message
+    assert f"tool {calibration.tool.measured}" in fits.message
+    calibration.with_(camera=None).save(calibration_path(cell))
+    assert "no camera calibration recorded" in check_calibration(config).message
+    calibration_path(cell).write_text(
+        '{"format": "hrca.cell.calibration", "version": 1, "tool": 3}'
+    )
+    with pytest.raises(FileFormatError, match="tool must be a JSON object, got 3"):
+        check_calibration(config)

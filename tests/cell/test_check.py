@@ -4,6 +4,8 @@ file is checked last (warnings: none kept, another cell file, another tool, and 
 rest off the calibrated tool's weight)."""
 
 import socket
+import threading
+import time
 from types import SimpleNamespace
 
 import numpy as np
@@ -21,9 +23,10 @@ from hrca.cell.calibration import (
 from hrca.cell.check import FORCE_TOLERANCE_N, TORQUE_TOLERANCE_NM, check_cell
 from hrca.cell.config import load_cell_config
 from hrca.cli import app
-from hrca.control.admittance import ToolLoad
+from hrca.control.admittance import ToolLoad, tool_weight
 from hrca.control.tool_calibration import ToolLoadFit
 from hrca.geometry import Pose
+from hrca.hardware.melfa import abc_to_quaternion
 
 CELL = """
 version = 1
@@ -250,3 +253,44 @@ def test_hrca_check_shows_a_warning_in_yellow_and_passes(
     row = next(line for line in result.output.splitlines() if "calibration" in line)
     assert "\x1b[33mwarn" in row  # yellow
     assert "no calibration file" in result.output
+
+
+def test_hrca_calibrate_tool_on_the_fakes_then_check_finds_it_fits(
+    tmp_path, fake_melfa, fake_netft
+):
+    """Through the real drivers: the fake sensor reads the weight of a 1 kg tool (and the
+    bias) at whatever orientation the fake robot was last commanded to."""
+    running = threading.Event()
+    running.set()
+
+    def weigh() -> None:
+        load = np.concatenate(([MASS], COM))
+        while running.is_set():
+            q_base_tool = abc_to_quaternion(fake_melfa.pose[3:6])
+            fake_netft.wrench = tool_weight(load, q_base_tool, [1.0, 0.0, 0.0, 0.0]) + BIAS
+            time.sleep(0.001)
+
+    thread = threading.Thread(target=weigh, daemon=True)
+    thread.start()
+    try:
+        path = tmp_path / "cell.toml"
+        path.write_text(CELL.format(robot_port=fake_melfa.port, ft_port=fake_netft.port))
+        args = ["calibrate", "tool", "--config", str(path), "--yes", "--poses", "3"]
+        args += ["--angle-deg", "10", "--settle", "0.2"]
+        result = CliRunner().invoke(app, args)
+        assert result.exit_code == 0, result.output
+        tool = CellCalibration.for_cell(path).tool
+        # measured: 4e-8 kg, 1e-8 m, 7e-7 N·m off (float32 poses in Mxt, RDT counts)
+        assert tool.mass == pytest.approx(MASS, abs=1e-4)
+        np.testing.assert_allclose(tool.centre_of_mass, COM, atol=1e-5)
+        np.testing.assert_allclose(tool.bias, BIAS, atol=1e-4)
+        assert tool.tool_id_source == "fingerprint"
+        assert tool.cell_file.sha256 == CellFileStamp.of(path).sha256
+        assert fake_melfa.pose[:3] == pytest.approx([400.0, 0.0, 400.0], abs=1e-3)  # stayed
+        row = calibration_row(path)
+        assert row.ok
+        assert not row.warning, row.message
+        assert row.figures["force_error_n"] < 0.1
+    finally:
+        running.clear()
+        thread.join()

@@ -72,8 +72,11 @@ class CellDevices:
 Wrap = Callable[["CellDevices"], "CellDevices"]
 
 
-def build_devices(config: CellConfig, clock: Clock | None = None) -> CellDevices:
-    """The devices of the cell file, on one clock (wall clock by default), not connected.
+def build_devices(
+    config: CellConfig, clock: Clock | None = None, only_arm: bool = False
+) -> CellDevices:
+    """The devices of the cell file, on one clock (wall clock by default), not connected;
+    with `only_arm` just the robot and the F/T sensor.
 
     Raises
     ------
@@ -82,7 +85,7 @@ def build_devices(config: CellConfig, clock: Clock | None = None) -> CellDevices
     """
     clock = clock or WallClock()
     built: dict[str, Device] = {}
-    for role in ROLES:
+    for role in ("robot", "force_torque") if only_arm else ROLES:
         device_config = config.device(role)
         if device_config is not None:
             built[role] = device_config.build(clock, built)

@@ -65,6 +65,9 @@ def calibrate_tool_command(
         float,
         typer.Option(min=5.0, max=45.0, help="How far the tool turns at each pose [°]."),
     ] = 25.0,
+    settle: Annotated[
+        float, typer.Option(min=0.1, max=10.0, help="Hold at each pose before reading [s].")
+    ] = 1.0,
     seed: Annotated[int, typer.Option(min=0, help="Scene and sensor-noise seed (twin).")] = 0,
     yes: Annotated[bool, typer.Option("--yes", help="Move the real robot without asking.")] = False,
 ) -> None:
@@ -91,9 +94,11 @@ def calibrate_tool_command(
                     "poses near where it is, slowly. Keep clear, hand on the stop. Go?",
                     abort=True,
                 )
-            devices = build_devices(cell)
+            devices = build_devices(cell, only_arm=True)  # nothing else is needed
             with devices, console.status(f"calibrating the tool load at {poses} poses"):
-                tool, bias = calibrate_tool(devices, tool_id, stamp, cell.safety, poses, angle)
+                tool, bias = calibrate_tool(
+                    devices, tool_id, stamp, cell.safety, poses, angle, settle
+                )
         else:
             from hrca.cell.twin.devices import twin_devices
             from hrca.control.admittance import SafetyLimits
@@ -104,7 +109,7 @@ def calibrate_tool_command(
             with devices, console.status(f"calibrating the twin's tool load at {poses} poses"):
                 twin.advance(0.1)
                 tool, bias = calibrate_tool(
-                    devices, ("twin", "twin"), None, SafetyLimits(), poses, angle
+                    devices, ("twin", "twin"), None, SafetyLimits(), poses, angle, settle
                 )
         stored.with_(tool=tool, bias=bias).save(target)
     com = ", ".join(f"{1e3 * c:.1f}" for c in tool.centre_of_mass)
