@@ -43,7 +43,7 @@ from hrca.validation import finite_array, unit_quaternions
 #: its ``[tool]`` table (no name), or the twin (no cell file).
 TOOL_ID_SOURCES = ("name", "fingerprint", "twin")
 #: The ways a camera's extrinsics are known.
-CAMERA_METHODS = ("charuco", "cell file", "twin")
+CAMERA_METHODS = ("charuco", "cell file")
 
 
 def calibration_path(cell_file: str | Path) -> Path:
