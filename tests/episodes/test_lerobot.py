@@ -330,3 +330,17 @@ def test_bad_input_is_refused(tmp_path):
     export_lerobot([incomplete], out, allow_incomplete=True, fps=20, overwrite=True)
     assert json.loads((out / "meta/info.json").read_text())["fps"] == 20
     assert not list(tmp_path.glob(".dataset.*"))  # no folder left beside it
+
+
+def test_image_stats_of_many_large_frames_come_from_a_sample_as_lerobots_do():
+    from hrca.episodes.lerobot import _image_stats
+
+    rng = np.random.default_rng(5)
+    frames = rng.integers(0, 256, (250, 240, 320, 3), dtype=np.uint8)
+    frames[..., 0] //= 2  # red in [0, 0.5]
+    stats = _image_stats(frames)
+    assert stats["count"].tolist() == [250]
+    assert stats["mean"].shape == (3, 1, 1)
+    full = frames.reshape(-1, 3).mean(axis=0) / 255.0
+    np.testing.assert_allclose(stats["mean"].ravel(), full, atol=0.01)  # a sample's mean
+    assert stats["max"].ravel()[0] <= 0.5

@@ -99,10 +99,20 @@ def _feature_stats(values: NDArray) -> dict[str, NDArray]:
 
 def _image_stats(frames: NDArray) -> dict[str, NDArray]:
     """Per-channel stats of (n, H, W, 3) uint8 frames, in [0, 1], shape (3, 1, 1) (lerobot's
-    image stats: reduced over frames, height and width, divided by 255); count: frames."""
-    stats = _feature_stats(frames.reshape(-1, 3).astype(np.float64) / 255.0)
+    image stats: reduced over frames, height and width, divided by 255); count: frames.
+
+    As lerobot's `compute_episode_stats`, from a sample of the frames (evenly spaced: all of
+    up to 100, then n^0.75, at most 10 000) at a stride that brings images of 300 px or more
+    down to about 150 px."""
+    n, height, width = frames.shape[:3]
+    samples = n if n < 100 else max(100, min(int(n**0.75), 10_000))
+    chosen = frames[np.round(np.linspace(0, n - 1, samples)).astype(int)]
+    if max(height, width) >= 300:
+        stride = int(max(height, width) / 150)
+        chosen = chosen[:, ::stride, ::stride]
+    stats = _feature_stats(chosen.reshape(-1, 3).astype(np.float64) / 255.0)
     shaped = {name: value.reshape(3, 1, 1) for name, value in stats.items() if name != "count"}
-    return shaped | {"count": np.array([frames.shape[0]])}
+    return shaped | {"count": np.array([n])}
 
 
 def _tolist(stats: dict[str, NDArray]) -> dict[str, Any]:
