@@ -68,11 +68,11 @@ def test_teach_learn_and_assemble_through_the_virtual_pedal(station):
     assert station.press_pedal(view.step_number) == "the pedal was pressed already for this step"
     view = wait_for(station, lambda v: v.job is None, "the end of teaching")
     assert view.step == "done", view.messages
-    assert view.takes == ("take_001.h5",)
+    assert view.takes == ("episode_0000.h5",)
     assert station.learn() is None
     view = wait_for(station, lambda v: v.job is None and v.skill, "learning")
-    assert view.skill == "take_001.json"
-    assert view.skills == ("take_001.json",)
+    assert view.skill == "episode_0000.json"
+    assert view.skills == ("episode_0000.json",)
 
     station.choose_target(1)
     assert station.assemble(1) is None
@@ -88,7 +88,7 @@ def test_teach_learn_and_assemble_through_the_virtual_pedal(station):
     assert (station.folder / row.folder / "run.json").is_file()
     # The rerun records of both sessions, read back with rerun's reader.
     for record in (
-        station.folder / "demos" / "take_001.rrd",
+        station.folder / "demos" / "episode_0000.rrd",
         station.folder / row.folder / "run.rrd",
     ):
         entities = {c.entity_path for c in rr.chunk.RrdReader(record).store().stream()}

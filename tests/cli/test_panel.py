@@ -49,7 +49,7 @@ def test_the_page_teaches_and_stops(tmp_path):
             await eventually(lambda: station.view().job is None)
             assert station.view().step == "done", station.view().messages
             await user.should_see(STEP_LABELS["done"], retries=50)
-            await user.should_see("takes: take_001.h5", retries=50)
+            await user.should_see("takes: episode_0000.h5", retries=50)
 
     try:
         asyncio.run(scenario())

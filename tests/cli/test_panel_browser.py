@@ -106,7 +106,7 @@ def test_teach_learn_assemble_and_stop_in_the_browser(panel_url, tmp_path):
         shot("3-teaching")
         at("done")
         page.get_by_test_id("learn").click()
-        expect(page.get_by_test_id("skill")).to_contain_text("take_001.json", timeout=60_000)
+        expect(page.get_by_test_id("skill")).to_contain_text("episode_0000.json", timeout=60_000)
 
         page.get_by_role("button", name="Look").click()
         expect(page.locator("[data-hole]")).to_have_count(3, timeout=60_000)

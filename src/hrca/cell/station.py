@@ -48,10 +48,10 @@ from hrca.cell.shared_pedal import SharedPedal
 from hrca.cell.station_cell import StationCell, Truth
 from hrca.control.admittance import SafetyLimits
 from hrca.devices import RGBDFrame
+from hrca.episodes.dataset import Episode, EpisodeDataset
 from hrca.errors import HrcaError
 from hrca.geometry import Pose
 from hrca.hardware.clock import WallClock
-from hrca.recording import read_demonstration
 from hrca.vision.detections import HoleDetections
 from hrca.vision.pipeline import Detector
 
@@ -173,8 +173,9 @@ class Station:
         Makes the twin or a real cell (called on the station's worker thread, which then
         does everything with it: the twin's renderer lives on the thread that made it).
     folder : Path
-        The cell folder: demonstrations in demos/, skills in skills/, run folders in runs/
-        (nothing is read or written outside it).
+        The cell folder: demonstrations in demos/ (a dataset of episodes,
+        `hrca.episodes.dataset`), skills in skills/, run folders in runs/ (nothing is read or
+        written outside it).
     detector : Detector
         Finds the holes.
     settings : TaskSettings, optional
@@ -186,7 +187,7 @@ class Station:
     limits : SafetyLimits, optional
         The KTC's limits drawn with the plots (the cell's; the defaults otherwise).
     record : bool
-        Write a rerun record of every session beside its files: demos/take_NNN.rrd,
+        Write a rerun record of every session beside its files: demos/episode_NNNN.rrd,
         runs/run_NNN/run.rrd (`hrca view` opens them).
     """
 
@@ -209,8 +210,10 @@ class Station:
         self.subscribers = tuple(subscribers)
         self.record = record
         self.history = history
-        for sub in ("demos", "skills", "runs"):
+        for sub in ("skills", "runs"):
             (self.folder / sub).mkdir(parents=True, exist_ok=True)
+        #: The demonstrations: a dataset of episodes (`hrca episodes` reads it too).
+        self.dataset = EpisodeDataset(self.folder / "demos", create=True)
         self._lock = threading.Lock()
         self._state = _State()
         self._t0 = time.monotonic()
@@ -325,32 +328,35 @@ class Station:
         return self.press_pedal(view.step_number)
 
     def teach(self) -> str | None:
-        """Start a demonstration (the pedal then starts and ends the recording)."""
-        number = 1 + max([int(t[5:8]) for t in self._takes()], default=0)
-        out = self.folder / "demos" / f"take_{number:03d}.h5"
-        return self._submit("teaching", lambda: self._teach(out))
+        """Start a demonstration, a new episode (the pedal then starts and ends the
+        recording)."""
+        return self._submit("teaching", lambda: self._teach_episode(None))
 
     def discard_take(self) -> str | None:
         """Delete the last demonstration (None), or why not."""
-        takes = self._takes()
-        if not takes:
+        last = self._last_take()
+        if last is None:
             return "there is no take to discard"
         if self._state.job is not None:
             return f"busy: {self._state.job}"
-        (self.folder / "demos" / takes[-1]).unlink()
-        self._say("info", f"discarded {takes[-1]}")
+        self.dataset.delete(last.index)
+        self._say("info", f"discarded {last.path.name}")
         return None
 
     def rerecord(self) -> str | None:
-        """Discard the last take and record it again."""
-        return self.discard_take() or self.teach()
+        """Record the last take again: the new one replaces it once it is complete (an
+        unfinished one is kept as an episode of its own)."""
+        last = self._last_take()
+        if last is None:
+            return "there is no take to re-record"
+        return self._submit("teaching", lambda: self._teach_episode(last.index))
 
     def learn(self) -> str | None:
         """Learn a skill from the last take and choose it."""
-        takes = self._takes()
-        if not takes:
+        last = self._last_take()
+        if last is None:
             return "record a demonstration first"
-        return self._submit("learning", lambda: self._learn(takes[-1]))
+        return self._submit("learning", lambda: self._learn(last))
 
     def select_skill(self, name: str) -> str | None:
         """Choose the saved skill `name` (one of `view().skills`)."""
@@ -489,22 +495,33 @@ class Station:
             return contextlib.nullcontext()
         return self._cell().recorder(path, name, bus)
 
-    def _teach(self, out: Path) -> None:
+    def _teach_episode(self, again: int | None) -> None:
+        """Record a new episode, or episode `again` once more."""
+        recording = self.dataset.recording() if again is None else self.dataset.rerecording(again)
+        with recording as take:
+            self._teach(take.demonstration, self.dataset.folder / f"episode_{take.index:04d}.rrd")
+        if again is not None and not take.replaced:
+            self._say("warning", f"the new take did not finish: episode {again} stays as it was")
+
+    def _teach(self, out: Path, record: Path) -> None:
         self._begin()
         bus = self._bus()
         try:
-            with self._recording(out.with_suffix(".rrd"), f"teaching, {out.name}", bus):
+            with self._recording(record, f"teaching, {record.stem}", bus):
                 self._cell().teach(self._wrap, out, bus)
         finally:
             self._refresh_truth()
 
-    def _learn(self, take: str) -> None:
-        demo = read_demonstration(self.folder / "demos" / take)
-        skill = Skill.from_demonstration(demo, source={"file": take})
-        name = Path(take).with_suffix(".json").name
+    def _learn(self, take: Episode) -> None:
+        skill = Skill.from_demonstration(
+            take.demonstration(), source={"file": take.path.name, "episode": take.index}
+        )
+        name = take.path.with_suffix(".json").name
         skill.save(self.folder / "skills" / name)
         self._skill = name
-        self._say("info", f"learned {name} from {take} ({skill.source['duration_s']:.1f} s)")
+        self._say(
+            "info", f"learned {name} from {take.path.name} ({skill.source['duration_s']:.1f} s)"
+        )
 
     def _look(self) -> None:
         frame = self._cell().look()
@@ -647,7 +664,12 @@ class Station:
             self._state.messages.append((self._said, f"{level}: {text}"))
 
     def _takes(self) -> list[str]:
-        return sorted(p.name for p in (self.folder / "demos").glob("take_[0-9][0-9][0-9].h5"))
+        """The demonstrations' file names, in the order recorded."""
+        return [e.path.name for e in self.dataset.episodes() if e.kind == "demonstration"]
+
+    def _last_take(self) -> Episode | None:
+        takes = [e for e in self.dataset.episodes() if e.kind == "demonstration"]
+        return takes[-1] if takes else None
 
     def _skills(self) -> list[str]:
         return sorted(p.name for p in (self.folder / "skills").glob("*.json"))

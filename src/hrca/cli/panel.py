@@ -421,7 +421,7 @@ def panel(
     rerun: Annotated[
         bool,
         typer.Option(
-            help="A rerun record of every session: FOLDER/demos/take_NNN.rrd, "
+            help="A rerun record of every session: FOLDER/demos/episode_NNNN.rrd, "
             "FOLDER/runs/run_NNN/run.rrd (`hrca view FOLDER/runs` opens them)."
         ),
     ] = False,
