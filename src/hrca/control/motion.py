@@ -31,11 +31,18 @@ def straight_line(
     return [Pose(p, q) for p, q in zip(positions, quaternions, strict=True)]
 
 
-def move_to(robot: Robot, goal: Pose, speed: float = 0.25, settle: float = 0.3) -> RobotState:
-    """Command `robot` along `straight_line` to `goal` at about `speed` [m/s], then hold the
-    goal for `settle` [s] (whole control cycles); returns the last state."""
+def move_to(
+    robot: Robot,
+    goal: Pose,
+    speed: float = 0.25,
+    settle: float = 0.3,
+    angular_speed: float = 1.0,
+) -> RobotState:
+    """Command `robot` along `straight_line` to `goal` at about `speed` [m/s] (turning at
+    about `angular_speed` [rad/s]), then hold the goal for `settle` [s] (whole control
+    cycles); returns the last state."""
     state = robot.state()
-    for pose in straight_line(state.tool, goal, speed, robot.period):
+    for pose in straight_line(state.tool, goal, speed, robot.period, angular_speed):
         state = robot.command(pose)
     for _ in range(round(settle / robot.period)):
         state = robot.command(goal)
