@@ -24,21 +24,27 @@ quaternions (w, x, y, z); the reader refuses quaternions whose norm is off 1 by 
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import datetime
+import json
 import logging
 import math
 import os
+import queue
 import resource
-from collections.abc import Mapping
+import threading
+import weakref
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from time import sleep
 from types import TracebackType
-from typing import Any, Final, Self
+from typing import Any, Final, NoReturn, Self
 
 import h5py
 import numpy as np
-from h5py import h5f, h5p
+from h5py import h5a, h5f, h5p
 from numpy.typing import ArrayLike, NDArray
 
 from hrca.errors import FileFormatError, FileWriteError, HrcaError, InvalidInputError
@@ -88,15 +94,16 @@ del _start, _name, _width, _rest
 _EVENT_NAME_DTYPE: Final = h5py.string_dtype("utf-8", MAX_EVENT_NAME_BYTES)
 #: Metadata read attempts of the SWMR reader of a file whose writer died (`_swmr_file_access`).
 _SWMR_READ_ATTEMPTS: Final = 2
+#: How long the writer thread sleeps between a block's HDF5 calls (`_give_way`) [s].
+_GIVE_WAY_S: Final = 0.0
 _LIBVER: Final = ("v110", "v110")  # SWMR needs ≥ 1.10; capped so HDF5 1.10+ can read it
 
 
-def _append_rows(dataset: h5py.Dataset, start: int, values: NDArray) -> None:
-    """Grow `dataset` along axis 0 and write `values` at row `start`.
+def _append_rows(dataset_id: h5py.h5d.DatasetID, start: int, values: NDArray) -> None:
+    """Grow the dataset along axis 0 and write `values` at row `start`.
 
     h5py's low-level API: a third of the cost of ``dataset[start:] = values``.
     """
-    dataset_id = dataset.id
     dataset_id.set_extent((start + values.shape[0], *values.shape[1:]))
     file_space = dataset_id.get_space()
     file_space.select_hyperslab((start,) + (0,) * (values.ndim - 1), values.shape)
@@ -134,10 +141,14 @@ class Demonstration:
     gains : dict of str to float or array
         The controller's gains, as given to the writer.
     metadata : dict
-        The root attributes: robot, controller, sensor_frame, control_frame, created, closed,
-        notes, units, quaternion_order, format, version.
+        The root attributes but ``calibration``: robot, controller, sensor_frame,
+        control_frame, created, closed, notes, units, quaternion_order, format, version,
+        n_samples, n_events, complete.
     complete : bool
         False if the writer never closed the file (a crash): the data ends at its last flush.
+    calibration : dict or None
+        The calibration the episode used, as given to the writer (JSON values); None if the
+        file records none (or predates the ``calibration`` attribute).
     """
 
     times: NDArray
@@ -154,6 +165,7 @@ class Demonstration:
     gains: dict[str, float | NDArray]
     metadata: dict[str, Any]
     complete: bool
+    calibration: dict[str, Any] | None = None
 
     def __len__(self) -> int:
         return int(self.times.shape[0])
@@ -203,13 +215,208 @@ def _choice(name: str, value: str, options: tuple[str, ...]) -> str:
     return value
 
 
+class RecordingBackloggedError(FileWriteError):
+    """The writer thread fell so far behind that the queue of blocks is full (the disk is
+    slower than the control loop): the sample whose `append` raised it is not recorded, nor
+    is any later one; every sample before it is kept and written when the recording is
+    flushed, closed or abandoned.
+
+    ``durable`` is the number of samples on disk when it was raised, ``kept`` the number
+    recorded (on disk, queued or buffered).
+    """
+
+    def __init__(self, message: str, durable: int, kept: int) -> None:
+        super().__init__(message)
+        self.durable, self.kept = durable, kept
+
+
+@dataclass(slots=True)
+class _Block:
+    """What is handed to the file in one go: sample rows (n, `_ROW_WIDTH`), events, the hole
+    if it was set since, and `done`, set once it is on disk (or its write failed)."""
+
+    rows: NDArray
+    events: list[tuple[float, str]]
+    hole: Pose | None = None
+    done: threading.Event | None = None
+
+
+class _Sink:
+    """The file's side of a writer: the only code that touches the h5py file after the
+    layout is made. It runs on the writer thread (or, synchronously, on the caller's)."""
+
+    def __init__(
+        self,
+        file: h5py.File,
+        partial_path: Path,
+        block_bytes: int,
+        pause: Callable[[], object] | None,
+    ) -> None:
+        self.file, self.partial_path, self.block_bytes = file, partial_path, block_bytes
+        #: Called between the HDF5 calls of a block, to give the GIL to the control loop.
+        self.pause = pause
+        # Opened once: a lookup by name costs more than the write itself (~120 µs).
+        self._datasets = {name: file["samples"][name].id for name in _COLUMNS}
+        self._counts = [h5a.open(file.id, name) for name in (b"n_samples", b"n_events")]
+        self.written = 0  # rows of /samples written
+        self.n_events = 0  # rows of /events written
+        #: Samples written and flushed; set by the thread, read by the writer (one int: an
+        #: assignment is atomic).
+        self.durable = 0
+        #: The write that failed, once one has: nothing more is written.
+        self.failure: FileWriteError | None = None
+
+    def write(self, block: _Block) -> None:
+        """Write `block` and flush the file; `durable` then counts its samples.
+
+        Raises
+        ------
+        FileWriteError
+            If the file cannot be written (a full disk, a file size limit): this block is
+            not on disk, nothing more is written (`failure` says so to every later call);
+            the `durable` samples stay readable.
+        """
+        if self.failure is not None:
+            raise self.failure
+        room = _room(self.partial_path)
+        if room < ROOM_BLOCKS * self.block_bytes:
+            self.fail(
+                f"{self.partial_path}: the disk is (almost) full ({room} bytes left, less "
+                f"than {ROOM_BLOCKS} blocks); nothing more is written, its first "
+                f"{self.durable} samples are on disk"
+            )
+        try:
+            self._write_buffer(block)
+        except (OSError, RuntimeError) as error:  # h5py raises either as HDF5 fails to write
+            self.fail(
+                f"{self.partial_path} could not be written ({error}); its first "
+                f"{self.durable} samples are on disk",
+                error,
+            )
+        self.durable = self.written
+
+    def fail(self, message: str, cause: BaseException | None = None) -> NoReturn:
+        """Record the failure `message` and raise it."""
+        self.failure = FileWriteError(message)
+        self.failure.__cause__ = cause
+        raise self.failure
+
+    def _write_buffer(self, block: _Block) -> None:
+        f, pause = self.file, self.pause or _no_pause
+        if block.hole is not None:
+            _write_hole(f, block.hole)
+        n = block.rows.shape[0]
+        if n:
+            for name, columns in _COLUMNS.items():
+                values = np.ascontiguousarray(
+                    block.rows[:, columns.start] if name == "time" else block.rows[:, columns]
+                )
+                _append_rows(self._datasets[name], self.written, values)
+                pause()
+            self.written += n
+        if block.events:
+            events = f["events"]
+            end = self.n_events + len(block.events)
+            for name, values in (
+                ("time", np.array([t for t, _ in block.events])),
+                (
+                    "name",
+                    np.array([s.encode("utf-8") for _, s in block.events], dtype=_EVENT_NAME_DTYPE),
+                ),
+            ):
+                events[name].resize(end, axis=0)
+                events[name][self.n_events : end] = values
+            self.n_events = end
+        # The counts are updated after the data they describe.
+        for attribute, count in zip(self._counts, (self.written, self.n_events), strict=True):
+            attribute.write(np.array(count, dtype=np.int64))
+        pause()
+        f.flush()
+
+    def close(self) -> None:
+        """Close the file (and what the sink holds open in it)."""
+        for attribute in self._counts:
+            attribute.close()
+        self.file.close()
+
+
+def _no_pause() -> None:
+    pass
+
+
+def _give_way() -> None:
+    """Let another thread take the GIL: a block's HDF5 calls (~50 µs each) hold it, and h5py
+    does not release it, so the control loop waiting for it would otherwise wait up to the
+    interpreter's switch interval (5 ms)."""
+    sleep(_GIVE_WAY_S)
+
+
+def _serve(blocks: queue.Queue[_Block | None], sink: _Sink) -> None:
+    """The writer thread: write each block handed over until None comes.
+
+    It holds no reference to its writer, so a writer dropped without `close` is collected
+    (and its finaliser stops the thread).
+    """
+    while (block := blocks.get()) is not None:
+        try:
+            if sink.failure is None:  # after a failure the blocks are dropped, `done` set
+                sink.write(block)
+        except FileWriteError:
+            pass  # `sink.failure`: the next append, flush or close raises it
+        except Exception as error:  # not a write failure: a bug; say so, and write no more
+            log.exception("the writer thread of %s failed", sink.partial_path)
+            with contextlib.suppress(FileWriteError):
+                sink.fail(
+                    f"{sink.partial_path}: the writer thread failed ({error!r}); its first "
+                    f"{sink.durable} samples are on disk",
+                    error,
+                )
+        finally:
+            if block.done is not None:
+                block.done.set()
+
+
+def _stop(blocks: queue.Queue[_Block | None], thread: threading.Thread) -> None:
+    """Stop the writer thread once it has written what is queued, and wait for it (not when
+    called on the thread itself, as a finaliser may be)."""
+    blocks.put(None)
+    if thread is not threading.current_thread():
+        thread.join()
+
+
+def _write_hole(f: h5py.File, T_base_hole: Pose) -> None:
+    hole = f["T_base_hole"]
+    for name, value in (("position", T_base_hole.position), ("quaternion", T_base_hole.quaternion)):
+        hole[name].resize(1, axis=0)
+        hole[name][0] = value
+
+
+def _calibration_text(calibration: Mapping[str, Any] | None) -> str:
+    """`calibration` as the JSON text of the root attribute ("" for None)."""
+    if calibration is None:
+        return ""
+    if not isinstance(calibration, Mapping) or not all(isinstance(k, str) for k in calibration):
+        raise InvalidInputError(
+            f"calibration must be a mapping of str to JSON values, or None, got {calibration!r}"
+        )
+    try:
+        return json.dumps(dict(calibration), allow_nan=False, ensure_ascii=False)
+    except (TypeError, ValueError) as error:
+        raise InvalidInputError(f"calibration must be JSON-serialisable: {error}") from error
+
+
 class DemonstrationWriter:
-    """Records one demonstration into a new HDF5 file, crash-safely.
+    """Records one demonstration into a new HDF5 file, crash-safely, without writing on the
+    caller's thread.
 
     The recording goes to `partial_path` (the target's name + ``.partial``, in the target's
     folder), which `close` renames onto `path`: an existing file at `path` stays intact until
     then, and after a crash (or `abandon`) the recording is left, readable, under its partial
     name.
+
+    `append` fills a block in memory; a full block (`flush_every` samples) is handed to the
+    writer's own thread through a queue of `queue_blocks` blocks, and that thread writes it
+    and flushes the file. Only that thread touches the HDF5 file once the layout is made.
 
     Parameters
     ----------
@@ -234,9 +441,22 @@ class DemonstrationWriter:
         The demonstrated hole; may be given later with `set_hole`.
     notes : str
         Free-form notes.
+    calibration : mapping of str to JSON values, optional
+        The calibration the episode used (tool load, sensor bias, camera extrinsics, each
+        with its date), stored as JSON in the root attribute ``calibration``.
     flush_every : int
-        Samples per block: the buffer is written and the file flushed every that many samples
-        (and on `flush` and `close`). A crash loses at most the samples since the last block.
+        Samples per block: a block is written and the file flushed every that many samples
+        (and on `flush` and `close`).
+    queue_blocks : int
+        Blocks the queue to the writer thread holds (8: 1.4 s of samples at 50 × 3.5 ms).
+    backlog_wait : float
+        Longest an `append` that fills a block waits for room in a full queue [s] before it
+        raises `RecordingBackloggedError`. A writer thread that keeps up never makes a paced
+        loop wait; one that appends as fast as it can (a conversion, a test) waits for a
+        block to be written (1–3 ms) whenever it is `queue_blocks` ahead.
+    background : bool
+        Write blocks on the writer thread (the default); False writes them on the caller's
+        thread inside `append` (a block then costs the control cycle 1–3 ms).
     overwrite : bool
         Replace an existing file (when the recording is closed).
 
@@ -250,9 +470,20 @@ class DemonstrationWriter:
 
     Notes
     -----
+    What a crash loses. A process killed mid-recording keeps on disk every sample of the
+    blocks the thread has flushed: it loses the samples not yet handed over (fewer than
+    `flush_every`) and those of the blocks handed over but not yet flushed, the one being
+    written and those queued behind it (at most `queue_blocks` + 1 blocks). A thread that
+    keeps up (a block takes 1–3 ms to write, a block of 50 samples fills in 175 ms) has
+    nothing queued when the next block is handed over, so the loss is then at most
+    ``2 * flush_every - 1`` samples: one flush interval, plus the block being written when
+    the process died. `durable` counts what is on disk.
+
     Use it as a context manager (a block that raises leaves the recording unfinished: as
-    `abandon`), or call `close` yourself; `append` runs once per control cycle and costs a
-    few µs (a block write costs about a millisecond every `flush_every`).
+    `abandon`), or call `close` yourself: the thread is a daemon, stopped and joined by
+    `close` and `abandon`, and by a finaliser when a writer is dropped unclosed (what it had
+    not handed over is then lost, as in a crash). `append` runs once per control cycle and
+    costs a few µs, the hand-over of a block (a 13 kB copy) a few more.
     """
 
     def __init__(
@@ -267,7 +498,11 @@ class DemonstrationWriter:
         control_frame: str = "tool",
         T_base_hole: Pose | None = None,
         notes: str = "",
+        calibration: Mapping[str, Any] | None = None,
         flush_every: int = 50,
+        queue_blocks: int = 8,
+        backlog_wait: float = 0.1,
+        background: bool = True,
         overwrite: bool = False,
     ) -> None:
         for name, value in (("robot", robot), ("sensor_frame", sensor_frame), ("notes", notes)):
@@ -277,9 +512,23 @@ class DemonstrationWriter:
         _choice("control_frame", control_frame, CONTROL_FRAMES)
         if not isinstance(T_tool_sensor, Pose):
             raise InvalidInputError(f"T_tool_sensor must be a Pose, got {T_tool_sensor!r}")
-        if isinstance(flush_every, bool) or not isinstance(flush_every, int) or flush_every < 1:
-            raise InvalidInputError(f"flush_every must be an integer ≥ 1, got {flush_every!r}")
+        if T_base_hole is not None and not isinstance(T_base_hole, Pose):
+            raise InvalidInputError(f"T_base_hole must be a Pose or None, got {T_base_hole!r}")
+        for name, count in (("flush_every", flush_every), ("queue_blocks", queue_blocks)):
+            if isinstance(count, bool) or not isinstance(count, int) or count < 1:
+                raise InvalidInputError(f"{name} must be an integer ≥ 1, got {count!r}")
+        if (
+            isinstance(backlog_wait, bool)
+            or not isinstance(backlog_wait, (int, float))
+            or not 0.0 <= backlog_wait < math.inf
+        ):
+            raise InvalidInputError(
+                f"backlog_wait must be a finite number of seconds ≥ 0, got {backlog_wait!r}"
+            )
+        if not isinstance(background, bool):
+            raise InvalidInputError(f"background must be True or False, got {background!r}")
         checked_gains = _check_gains(gains)
+        calibration_text = _calibration_text(calibration)
 
         self.path = Path(path)
         target = writable_target(self.path)
@@ -296,41 +545,68 @@ class DemonstrationWriter:
                 )
             log.warning("replacing %s, left by a recording that did not finish", self.partial_path)
         self._block = flush_every
+        self._queue_blocks, self._backlog_wait = queue_blocks, float(backlog_wait)
         self._buffer = np.empty((flush_every, _ROW_WIDTH))
         # Views made once: each append fills one row with a single concatenate.
         self._rows = list(self._buffer)
         self._tails = [row[1:] for row in self._rows]
         self._buffered = 0
-        self._written = 0
-        self._durable = 0
-        self._failure: FileWriteError | None = None
+        self._handed = 0  # samples handed to the sink
+        self._refusal: RecordingBackloggedError | None = None
         self._last_time = -math.inf
-        self._events: list[tuple[float, str]] = []
-        self._n_events = 0
+        self._events: list[tuple[float, str]] = []  # not yet handed over
+        self._hole: Pose | None = None  # set, not yet handed over
         self._closed = False
 
         make_folder(self.path)
         try:
-            self._file = h5py.File(self.partial_path, "w", libver=_LIBVER)
+            file = h5py.File(self.partial_path, "w", libver=_LIBVER)
         except OSError as error:
             raise write_error(self.path, error) from error
         try:
             self._create_layout(
-                robot, controller, checked_gains, T_tool_sensor, sensor_frame, control_frame, notes
+                file,
+                robot,
+                controller,
+                checked_gains,
+                T_tool_sensor,
+                sensor_frame,
+                control_frame,
+                notes,
+                calibration_text,
             )
             if T_base_hole is not None:
-                self._write_hole(T_base_hole)
-            self._file.swmr_mode = True
-            self._file.flush()
+                _write_hole(file, T_base_hole)
+            file.swmr_mode = True
+            file.flush()
         except BaseException:
-            self._file.close()
+            file.close()
             self.partial_path.unlink(missing_ok=True)
             raise
+        self._sink = _Sink(
+            file, self.partial_path, self._buffer.nbytes, _give_way if background else None
+        )
+        self._queue: queue.Queue[_Block | None] | None = None
+        self._stop: weakref.finalize | None = None
+        if background:
+            self._queue = queue.Queue(maxsize=queue_blocks)
+            thread = threading.Thread(
+                target=_serve,
+                args=(self._queue, self._sink),
+                name=f"hrca-recording {self.path.name}",
+                daemon=True,
+            )
+            thread.start()
+            self._thread: threading.Thread | None = thread
+            self._stop = weakref.finalize(self, _stop, self._queue, thread)
+        else:
+            self._thread = None
 
     # -- layout ---------------------------------------------------------------------------
 
     def _create_layout(
         self,
+        f: h5py.File,
         robot: str,
         controller: str,
         gains: dict[str, float | NDArray],
@@ -338,8 +614,8 @@ class DemonstrationWriter:
         sensor_frame: str,
         control_frame: str,
         notes: str,
+        calibration: str,
     ) -> None:
-        f = self._file
         f.attrs["format"] = FORMAT
         f.attrs["version"] = np.int64(VERSION)
         f.attrs["robot"] = robot
@@ -352,6 +628,7 @@ class DemonstrationWriter:
         # Fixed-size strings so that close can update it in place (SWMR allows no new attributes).
         f.attrs.create("closed", "".ljust(32), dtype=h5py.string_dtype("utf-8", 32))
         f.attrs["notes"] = notes
+        f.attrs["calibration"] = calibration
         f.attrs["n_samples"] = np.int64(0)
         f.attrs["n_events"] = np.int64(0)
         f.attrs["complete"] = np.int8(0)
@@ -393,15 +670,6 @@ class DemonstrationWriter:
         for name, value in gains.items():
             group.attrs[name] = value
 
-    def _write_hole(self, T_base_hole: Pose) -> None:
-        hole = self._file["T_base_hole"]
-        for name, value in (
-            ("position", T_base_hole.position),
-            ("quaternion", T_base_hole.quaternion),
-        ):
-            hole[name].resize(1, axis=0)
-            hole[name][0] = value
-
     # -- recording ------------------------------------------------------------------------
 
     def _check_open(self, action: str) -> None:
@@ -411,7 +679,8 @@ class DemonstrationWriter:
     def set_hole(self, T_base_hole: Pose) -> None:
         """Set (or replace) the demonstrated hole's pose T_base_hole (base frame).
 
-        Written and flushed at once.
+        Handed to the writer thread at once (written and flushed there); if its queue is
+        full, with the next block.
 
         Raises
         ------
@@ -419,12 +688,20 @@ class DemonstrationWriter:
             If `T_base_hole` is not a Pose.
         RecordingClosedError
             After `close`.
+        FileWriteError
+            If a write has failed (nothing more is written).
         """
         self._check_open("set the hole")
         if not isinstance(T_base_hole, Pose):
             raise InvalidInputError(f"T_base_hole must be a Pose, got {T_base_hole!r}")
-        self._write_hole(T_base_hole)
-        self._file.flush()
+        if self._sink.failure is not None:
+            raise self._sink.failure
+        self._hole = T_base_hole
+        if self._queue is None:
+            self._hand(self._buffered)
+        else:
+            with contextlib.suppress(queue.Full):  # then it goes with the next block
+                self._hand(self._buffered)
 
     def append(
         self,
@@ -459,14 +736,21 @@ class DemonstrationWriter:
             sample is then not recorded.
         RecordingClosedError
             After `close`.
+        RecordingBackloggedError
+            If this sample fills a block and the queue to the writer thread stays full for
+            `backlog_wait`: it is not recorded, nor is any later one (every later append
+            raises the same); the samples before it are kept.
         FileWriteError
-            If the file cannot be written (see `_write_block`); the samples since the last
-            block are then not on disk (`durable` says how many are).
+            If a block could not be written (a full disk: see `flush_every`; raised by the
+            first call after the writer thread met it): nothing more is written, and every
+            later append says so; `durable` says how many samples are on disk.
         """
         if self._closed:
             self._check_open("append")
-        if self._failure is not None:
-            raise self._failure
+        if self._refusal is not None:
+            raise self._refusal
+        if self._sink.failure is not None:
+            raise self._sink.failure
         row = self._rows[self._buffered]
         try:
             row[0] = time
@@ -493,10 +777,63 @@ class DemonstrationWriter:
             self._refuse_non_finite(row)
         if not row[0] > self._last_time:
             raise InvalidInputError(f"time must increase: {row[0]} s follows {self._last_time} s")
+        if self._buffered + 1 == self._block:
+            try:
+                self._hand(self._block)
+            except queue.Full:
+                self._refusal = self._backlogged()
+                raise self._refusal from None
+        else:
+            self._buffered += 1
         self._last_time = row[0]
-        self._buffered += 1
-        if self._buffered == self._block:
-            self._write_block()
+
+    def _backlogged(self) -> RecordingBackloggedError:
+        kept, durable = self._handed + self._buffered, self._sink.durable
+        return RecordingBackloggedError(
+            f"{self.partial_path}: the writer thread stayed {self._queue_blocks} blocks of "
+            f"{self._block} samples behind for {self._backlog_wait} s (the disk is slower "
+            "than the control loop): the "
+            f"sample at {self._rows[self._buffered][0]} s is not recorded, nor is any later "
+            f"one; {durable} samples are on disk, the other {kept - durable} of the {kept} "
+            "recorded are written when the recording is closed or abandoned",
+            durable,
+            kept,
+        )
+
+    def _hand(self, n: int, wait: bool = False) -> None:
+        """Hand the first `n` rows of the buffer (all it holds: `_buffered`, or the block it
+        fills), with the events and hole not handed yet, to the sink: onto the queue
+        (waiting for room and then for the write if `wait`), or, without a thread, write them
+        here.
+
+        Raises
+        ------
+        queue.Full
+            If the queue stays full for `backlog_wait` and not `wait` (nothing is handed
+            over).
+        FileWriteError
+            Without a thread, if the write fails; with one, if `wait` and it failed.
+        """
+        if self._queue is None:
+            block = _Block(self._buffer[:n], self._events, self._hole)
+            self._events, self._hole = [], None
+            self._handed += n
+            self._buffered = 0
+            self._sink.write(block)  # (the rows are written before the buffer is reused)
+            return
+        block = _Block(self._buffer[:n].copy(), self._events, self._hole)
+        if wait:
+            block.done = threading.Event()
+            self._queue.put(block)
+        else:
+            self._queue.put(block, timeout=self._backlog_wait)
+        self._events, self._hole = [], None
+        self._handed += n
+        self._buffered = 0
+        if block.done is not None:
+            block.done.wait()
+            if self._sink.failure is not None:
+                raise self._sink.failure
 
     @staticmethod
     def _refuse_non_finite(row: NDArray) -> None:
@@ -536,81 +873,38 @@ class DemonstrationWriter:
         self._events.append((float(time), name))
 
     def flush(self) -> None:
-        """Write what is buffered (samples and events) and flush the file."""
-        self._check_open("flush")
-        self._write_block()
+        """Write what is buffered (samples, events, the hole) and wait until everything
+        recorded is on disk (`durable` then equals `n_samples`).
 
-    def _write_block(self) -> None:
-        """Write the buffer and flush the file.
+        It waits for the writer thread (for room in its queue, then for the write): call it
+        between control cycles, not in one. After a `RecordingBackloggedError` it still
+        writes every sample that was kept.
 
         Raises
         ------
+        RecordingClosedError
+            After `close`.
         FileWriteError
-            If the file cannot be written (a full disk, a file size limit): the samples of
-            this block are not on disk, nothing more is written, and every later `append`
-            says so; the `durable` samples stay readable.
+            If a write has failed, now or before (`durable` says what is on disk).
         """
-        if self._failure is not None:
-            raise self._failure
-        room = _room(self.partial_path)
-        if room < ROOM_BLOCKS * self._buffer.nbytes:  # (the buffer holds one block)
-            self._failure = FileWriteError(
-                f"{self.partial_path}: the disk is (almost) full ({room} bytes left, less "
-                f"than {ROOM_BLOCKS} blocks); nothing more is written, its first "
-                f"{self._durable} samples are on disk"
-            )
-            raise self._failure
-        try:
-            self._write_buffer()
-        except (OSError, RuntimeError) as error:  # h5py raises either as HDF5 fails to write
-            self._failure = FileWriteError(
-                f"{self.partial_path} could not be written ({error}); its first "
-                f"{self._durable} samples are on disk"
-            )
-            raise self._failure from error
-        self._durable = self._written
-
-    def _write_buffer(self) -> None:
-        samples = self._file["samples"]
-        n = self._buffered
-        if n:
-            block = self._buffer[:n]
-            end = self._written + n
-            for name, columns in _COLUMNS.items():
-                values = np.ascontiguousarray(
-                    block[:, columns.start] if name == "time" else block[:, columns]
-                )
-                _append_rows(samples[name], self._written, values)
-            self._written = end
-            self._buffered = 0
-        if self._events:
-            events = self._file["events"]
-            end = self._n_events + len(self._events)
-            for name, values in (
-                ("time", np.array([t for t, _ in self._events])),
-                (
-                    "name",
-                    np.array([s.encode("utf-8") for _, s in self._events], dtype=_EVENT_NAME_DTYPE),
-                ),
-            ):
-                events[name].resize(end, axis=0)
-                events[name][self._n_events : end] = values
-            self._n_events = end
-            self._events.clear()
-        # The counts are updated after the data they describe.
-        self._file.attrs.modify("n_samples", np.int64(self._written))
-        self._file.attrs.modify("n_events", np.int64(self._n_events))
-        self._file.flush()
+        self._check_open("flush")
+        if self._sink.failure is not None:
+            raise self._sink.failure
+        self._hand(self._buffered, wait=True)
 
     @property
     def n_samples(self) -> int:
-        """Samples recorded so far (written or buffered)."""
-        return self._written + self._buffered
+        """Samples recorded so far (on disk, queued or buffered)."""
+        return self._handed + self._buffered
 
     @property
     def durable(self) -> int:
-        """Samples written and flushed to the file: on disk, whatever happens to the writer."""
-        return self._durable
+        """Samples written and flushed to the file: on disk, whatever happens to the writer.
+
+        Updated by the writer thread after each block; it lags `n_samples` by what is
+        buffered and queued.
+        """
+        return self._sink.durable
 
     @property
     def closed(self) -> bool:
@@ -618,12 +912,16 @@ class DemonstrationWriter:
         return self._closed
 
     def close(self) -> None:
-        """Write what is buffered, mark the file complete, close it and rename it onto `path`.
+        """Write what is buffered and queued, stop the writer thread, mark the file complete,
+        close it and rename it onto `path`.
 
-        Idempotent.
+        Idempotent. After a `RecordingBackloggedError` the file holds every sample kept.
 
         Raises
         ------
+        FileWriteError
+            If a write has failed (now or before: the recording is then left, unfinished, at
+            `partial_path`).
         InvalidInputError, FileWriteError
             If `path` is no longer a regular file, or the rename fails: the recording is then
             left, complete, at `partial_path`.
@@ -632,36 +930,50 @@ class DemonstrationWriter:
             replace_file(self.partial_path, self.path)
 
     def abandon(self) -> None:
-        """Write what is buffered and close the file as it is, unfinished (``complete`` 0).
+        """Write what is buffered and queued, stop the writer thread and close the file as it
+        is, unfinished (``complete`` 0).
 
         It stays at `partial_path`; `path` is left as it was (idempotent; a no-op after
-        `close`).
+        `close`; after a failed write it only stops the thread and closes the file).
         """
         self._finish(complete=False)
 
     def _finish(self, complete: bool) -> bool:
-        """Write the buffer, mark the file complete where asked, close it.
+        """Hand over the rest, stop the thread, mark the file complete where asked, close it.
 
         False if it was closed already.
         """
         if self._closed:
             return False
+        before = self._sink.failure
         try:
-            if self._failure is not None and not complete:
-                return True  # abandoned after a failed write: nothing more can be written
-            self._write_block()
+            if before is None:
+                self._hand(self._buffered, wait=True)
+            elif complete:
+                raise before
+        except FileWriteError as error:
+            if complete or error is not before:
+                raise
+        else:
             if complete:
-                self._file.attrs.modify("closed", _now_iso().ljust(32))
-                self._file.attrs.modify("complete", np.int8(1))
-                self._file.flush()
+                self._stop_thread()  # the file is then this thread's
+                f = self._sink.file
+                f.attrs.modify("closed", _now_iso().ljust(32))
+                f.attrs.modify("complete", np.int8(1))
+                f.flush()
         finally:
+            self._stop_thread()
             self._closed = True
             try:
-                self._file.close()
+                self._sink.close()
             except (OSError, RuntimeError):
-                if self._failure is None:
+                if self._sink.failure is None:
                     raise
         return True
+
+    def _stop_thread(self) -> None:
+        if self._stop is not None:
+            self._stop()  # (a finaliser runs once)
 
     def __enter__(self) -> Self:
         return self
@@ -865,7 +1177,8 @@ def _read(f: h5py.File, where: str) -> Demonstration:
         array = np.asarray(value, dtype=np.float64)
         gains[name] = float(array) if array.ndim == 0 else array
 
-    metadata = {name: _attr(f, name, where) for name in f.attrs}
+    calibration = _calibration(f, where)
+    metadata = {name: _attr(f, name, where) for name in f.attrs if name != "calibration"}
     metadata["closed"] = str(metadata.get("closed", "")).strip()
     for name in ("robot", "controller", "sensor_frame", "control_frame", "created"):
         _attr(f, name, where)
@@ -884,7 +1197,33 @@ def _read(f: h5py.File, where: str) -> Demonstration:
         gains=gains,
         metadata=metadata,
         complete=complete,
+        calibration=calibration,
     )
+
+
+def _calibration(f: h5py.File, where: str) -> dict[str, Any] | None:
+    """The root attribute ``calibration`` (JSON text) as a dict; None if absent or empty."""
+    if "calibration" not in f.attrs:
+        return None  # a file from before the attribute
+    text = _attr(f, "calibration", where)
+    if not isinstance(text, str):
+        raise FileFormatError(
+            f"{where}: the root attribute 'calibration' must be a string of JSON, got {text!r}"
+        )
+    if not text:
+        return None
+    try:
+        calibration = json.loads(text)
+    except json.JSONDecodeError as error:
+        raise FileFormatError(
+            f"{where}: the root attribute 'calibration' is not valid JSON: {error}"
+        ) from error
+    if not isinstance(calibration, dict):
+        raise FileFormatError(
+            f"{where}: the root attribute 'calibration' must hold a JSON object, got "
+            f"{type(calibration).__name__}"
+        )
+    return calibration
 
 
 def _quaternions(name: str, values: NDArray, where: str) -> NDArray:
@@ -912,6 +1251,7 @@ __all__ = [
     "VERSION",
     "Demonstration",
     "DemonstrationWriter",
+    "RecordingBackloggedError",
     "RecordingClosedError",
     "read_demonstration",
 ]
