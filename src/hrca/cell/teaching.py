@@ -159,14 +159,14 @@ class TeachingSession:
 
             stale = 0  # cycles whose robot state was not new (a reply lost on the link)
             last_time = -np.inf
+            published = 0  # the samples on disk last published (the writer's thread adds)
 
             def cycle(state: RobotState, wrench: Wrench, step: KTCStep) -> bool:
-                nonlocal stale, last_time
+                nonlocal stale, last_time, published
                 fresh = state.time > last_time
                 last_time = max(last_time, state.time)
                 stale += not fresh
                 if writer is not None and fresh:
-                    durable = writer.durable
                     writer.append(
                         state.time,
                         state.tool,
@@ -175,9 +175,11 @@ class TeachingSession:
                         step.wrench,
                         step.command,
                     )
-                    if writer.durable > durable:
+                    durable = writer.durable  # grows as the writer's thread flushes blocks
+                    if durable > published:
+                        published = durable
                         path = str(writer.partial_path)
-                        self.events.publish(Recorded(state.time, path, writer.durable))
+                        self.events.publish(Recorded(state.time, path, durable))
                 self.events.publish(CycleSample(state.time, state, step.command, wrench))
                 if self.on_cycle is not None:
                     self.on_cycle(state, wrench, step)
