@@ -5,7 +5,8 @@ Each cycle waits for its deadline as a real-time loop does (sleep to 0.5 ms befo
 spin), then does a cycle's work: it builds the measured and commanded poses and the joint and
 wrench 6-vectors and, when recording, appends them. A cycle's time is from its deadline to
 the end of its work (waking late counts); a cycle whose work ends after the next deadline
-missed it. The three ways run one after the other in one process, each `--seconds` long.
+missed it. The three ways run in one process, taking turns in rounds of 1 s (`--seconds`
+in all for each), so that other load on the machine falls on the three alike.
 
 Run:  python benchmarks/recording_loop.py [--seconds 20]
 """
@@ -32,16 +33,20 @@ PERIOD = 0.0035  # the MELFA's real-time cycle [s]
 SPIN = 0.0005  # the last part of the wait is spent spinning, not sleeping [s]
 
 
-def control_loop(seconds: float, writer: DemonstrationWriter | None) -> np.ndarray:
-    """Run the loop for `seconds`; each cycle's time from its deadline to the end of its
-    work [s], (n,)."""
+ROUND = 1.0  # the ways take turns this long [s]
+
+
+def control_loop(seconds: float, writer: DemonstrationWriter | None, first: int = 0) -> np.ndarray:
+    """Run the loop for `seconds`, from cycle `first` on; each cycle's time from its deadline
+    to the end of its work [s], (n,)."""
     n = round(seconds / PERIOD)
     spent = np.empty(n)
     start = Pose([0.45, 0.0, 0.3], [0.0, 1.0, 0.0, 0.0])
     clock = time.perf_counter
     begin = clock() + 0.01
-    for i in range(n):
-        deadline = begin + i * PERIOD
+    for k in range(n):
+        i = first + k
+        deadline = begin + k * PERIOD
         left = deadline - clock()
         if left > SPIN:
             time.sleep(left - SPIN)
@@ -58,16 +63,12 @@ def control_loop(seconds: float, writer: DemonstrationWriter | None) -> np.ndarr
         wrench_control = wrench_raw - 0.1
         if writer is not None:
             writer.append(t, tool, joints, wrench_raw, wrench_control, commanded)
-        spent[i] = clock() - deadline
+        spent[k] = clock() - deadline
     return spent
 
 
-def record(seconds: float, folder: Path, background: bool | None) -> np.ndarray:
-    """The loop without recording (None), or recording with or without the thread."""
-    if background is None:
-        return control_loop(seconds, None)
-    path = folder / f"{'background' if background else 'synchronous'}.h5"
-    with DemonstrationWriter(
+def open_writer(path: Path, background: bool) -> DemonstrationWriter:
+    return DemonstrationWriter(
         path,
         robot="benchmark",
         controller="scripted",
@@ -76,11 +77,28 @@ def record(seconds: float, folder: Path, background: bool | None) -> np.ndarray:
         sensor_frame="sensor",
         background=background,
         overwrite=True,
-    ) as writer:
-        spent = control_loop(seconds, writer)
-    if len(read_demonstration(path)) != spent.size:
-        raise SystemExit(f"{path} does not hold the {spent.size} samples recorded")
-    return spent
+    )
+
+
+def run(seconds: float, folder: Path) -> dict[str, np.ndarray]:
+    """Each way's cycle times [s], the ways taking turns in rounds of `ROUND`."""
+    ways: dict[str, DemonstrationWriter | None] = {
+        "no recording": None,
+        "background writer": open_writer(folder / "background.h5", True),
+        "synchronous writes": open_writer(folder / "synchronous.h5", False),
+    }
+    spent: dict[str, list[np.ndarray]] = {name: [] for name in ways}
+    cycles = 0
+    for _ in range(max(1, round(seconds / ROUND))):
+        for name, writer in ways.items():
+            spent[name].append(control_loop(ROUND, writer, cycles))
+        cycles += spent[name][-1].size
+    for writer in ways.values():
+        if writer is not None:
+            writer.close()
+            if len(read_demonstration(writer.path)) != cycles:
+                raise SystemExit(f"{writer.path} does not hold the {cycles} samples recorded")
+    return {name: np.concatenate(times) for name, times in spent.items()}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -92,10 +110,10 @@ def main(argv: list[str] | None = None) -> int:
         f"{platform.processor() or platform.machine()} · {os.cpu_count()} cores · Python "
         f"{platform.python_version()} · switch interval {sys.getswitchinterval() * 1e3:.0f} ms"
     )
-    ways = {"no recording": None, "background writer": True, "synchronous writes": False}
     with tempfile.TemporaryDirectory() as folder:
-        record(0.2, Path(folder), True)  # warm up: imports, the first file
-        results = {name: record(seconds, Path(folder), mode) for name, mode in ways.items()}
+        run(ROUND, Path(folder))  # warm up: the first file, the first blocks
+        results = run(seconds, Path(folder))
+    ways = list(results)
     table = Table(
         title=f"Cycle time from deadline to end of work, {PERIOD * 1e3} ms period, "
         f"{seconds:g} s each",

@@ -11,13 +11,17 @@ The layout (format ``"hrca.demonstration"``, version 1) is documented in
 Crash safety: the recording goes to a file beside the target, ``NAME.partial`` (for
 ``demo.h5``: ``demo.h5.partial``), which replaces the target only when the writer closes it;
 until then an existing file at the target stays as it was. Samples are buffered in memory
-and written in blocks (every `flush_every` samples, 50 by default, i.e. 175 ms at 3.5 ms per
-cycle); each block is followed by an HDF5 flush. The file is written in HDF5's
+and handed, in blocks (every `flush_every` samples, 50 by default, i.e. 175 ms at 3.5 ms per
+cycle), to the writer's own thread, which writes each block and flushes the file: the
+control loop that appends never waits for the disk. The file is written in HDF5's
 single-writer/multiple-reader (SWMR) mode, in which the library orders its metadata writes
 so that the file on disk is readable at every moment. The root attribute ``n_samples`` (and
 ``n_events``) says how many rows are valid; it is updated after each block has been
 written. A process that dies mid-recording therefore leaves the partial file, which reads
-back with every sample up to the last flush, and with ``complete`` False. Units are SI,
+back with every sample up to the last flush, and with ``complete`` False; it loses the
+samples not yet handed over and those of the blocks handed over but not yet flushed (the
+bound is in `DemonstrationWriter`'s notes). The calibration the episode used is stored with
+it, as JSON (``calibration``). Units are SI,
 quaternions (w, x, y, z); the reader refuses quaternions whose norm is off 1 by more than
 `hrca.validation.QUATERNION_NORM_TOLERANCE`.
 """
