@@ -460,7 +460,7 @@ class DemonstrationWriter:
         block to be written (1–3 ms) whenever it is `queue_blocks` ahead.
     background : bool
         Write blocks on the writer thread (the default); False writes them on the caller's
-        thread inside `append` (a block then costs the control cycle 1–3 ms).
+        thread inside `append` (a block then costs that control cycle about 1 ms).
     overwrite : bool
         Replace an existing file (when the recording is closed).
 
@@ -474,14 +474,16 @@ class DemonstrationWriter:
 
     Notes
     -----
-    What a crash loses. A process killed mid-recording keeps on disk every sample of the
-    blocks the thread has flushed: it loses the samples not yet handed over (fewer than
-    `flush_every`) and those of the blocks handed over but not yet flushed, the one being
-    written and those queued behind it (at most `queue_blocks` + 1 blocks). A thread that
-    keeps up (a block takes 1–3 ms to write, a block of 50 samples fills in 175 ms) has
-    nothing queued when the next block is handed over, so the loss is then at most
-    ``2 * flush_every - 1`` samples: one flush interval, plus the block being written when
-    the process died. `durable` counts what is on disk.
+    What a crash loses. A process killed mid-recording (SIGKILL) keeps on disk every sample
+    of the blocks the thread has flushed, a prefix of what was appended: it loses the
+    samples not yet handed over (at most ``flush_every - 1``) and those of the blocks handed
+    over but not yet flushed, the one being written and those queued behind it (at most
+    ``queue_blocks + 1`` blocks): at most ``(queue_blocks + 2) * flush_every - 1`` samples.
+    A thread that keeps up (a block takes 0.5–3 ms to write, a block of 50 samples fills in
+    175 ms) has nothing queued when the next block is handed over, so the loss is then at
+    most ``2 * flush_every - 1`` samples (349 ms at the defaults): one flush interval, plus
+    the block that was being written when the process died. `durable` counts what is on
+    disk.
 
     Use it as a context manager (a block that raises leaves the recording unfinished: as
     `abandon`), or call `close` yourself: the thread is a daemon, stopped and joined by
@@ -583,13 +585,13 @@ class DemonstrationWriter:
                 _write_hole(file, T_base_hole)
             file.swmr_mode = True
             file.flush()
+            self._sink = _Sink(
+                file, self.partial_path, self._buffer.nbytes, _give_way if background else None
+            )
         except BaseException:
             file.close()
             self.partial_path.unlink(missing_ok=True)
             raise
-        self._sink = _Sink(
-            file, self.partial_path, self._buffer.nbytes, _give_way if background else None
-        )
         self._queue: queue.Queue[_Block | None] | None = None
         self._stop: weakref.finalize | None = None
         if background:
