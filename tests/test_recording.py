@@ -916,6 +916,7 @@ def test_a_file_without_the_calibration_attribute_still_reads(tmp_path, rng):
     [
         ('{"tool_load": ', r"demo\.h5: the root attribute 'calibration' is not valid JSON"),
         ("[1, 2]", r"'calibration' must hold a JSON object, got list"),
+        ("[" * 100_000 + "]" * 100_000, r"'calibration' is not valid JSON"),
     ],
 )
 def test_a_broken_calibration_is_a_format_error(tmp_path, text, message):

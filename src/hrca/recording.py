@@ -405,7 +405,7 @@ def _calibration_text(calibration: Mapping[str, Any] | None) -> str:
         )
     try:
         return json.dumps(dict(calibration), allow_nan=False, ensure_ascii=False)
-    except (TypeError, ValueError) as error:
+    except (TypeError, ValueError, RecursionError) as error:
         raise InvalidInputError(f"calibration must be JSON-serialisable: {error}") from error
 
 
@@ -1220,7 +1220,7 @@ def _calibration(f: h5py.File, where: str) -> dict[str, Any] | None:
         return None
     try:
         calibration = json.loads(text)
-    except json.JSONDecodeError as error:
+    except (json.JSONDecodeError, RecursionError) as error:  # (nested past Python's stack)
         raise FileFormatError(
             f"{where}: the root attribute 'calibration' is not valid JSON: {error}"
         ) from error
