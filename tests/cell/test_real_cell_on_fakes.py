@@ -196,6 +196,10 @@ def test_a_teaching_session_records_a_push_on_the_fakes(tmp_path, fake_melfa, fa
     assert moved[1] < -0.005
     assert abs(moved[0]) < 0.002
     assert demo.metadata["control_frame"] == "base"
+    # The calibration it ran with is in the file: the cell file's tool (no calibration kept).
+    assert demo.calibration["tool_used"]["source"] == "cell file"
+    assert demo.calibration["tool_used"]["mass_kg"] == config.tool.mass
+    assert demo.calibration["camera"] is None
     steps = [e.step for e in seen if isinstance(e, StepChanged)]
     assert steps == ["wait_for_start", "teaching", "done"]
     # The cycles without a new state are reported and left out of the file, not a crash.

@@ -27,6 +27,8 @@ def test_record_trim_show_learn_replay_and_export_in_the_twin(tmp_path):
     _ok("episodes", "record", data, "--person", "101", "--camera-rate", "0")
     (first, second) = EpisodeDataset(data).episodes()
     assert first.success is True
+    assert "twin" in first.calibration["tool_used"]["source"]  # recorded with the episode
+    assert first.demonstration().calibration == first.calibration
     assert first.camera_file is not None
     assert second.camera_file is None
     frames = read_camera_recording(first.camera_file)

@@ -517,16 +517,35 @@ def camera_from_cell_file(config: CellConfig) -> CameraCalibration:
     )
 
 
-def cell_tool_load(config: CellConfig) -> ToolLoad:
-    """`session_tool` with the calibration kept beside the cell file (if any): the load a
-    session on the cell of `config` uses.
+def session_record(
+    calibration: CellCalibration | None, load: ToolLoad, source: str
+) -> dict[str, Any]:
+    """What a session records of the calibration it ran with (the demonstration file's
+    ``calibration``): `for_session` of `calibration` (its parts None where there is none) and
+    ``tool_used``: the load the session compensates (mass [kg], centre of mass (3,) [m]) and
+    where it came from (`source`)."""
+    record = (calibration or CellCalibration()).for_session()
+    record["tool_used"] = {
+        "mass_kg": float(load.mass),
+        "centre_of_mass_m": np.asarray(load.centre_of_mass, dtype=float).tolist(),
+        "source": source,
+    }
+    return record
+
+
+def session_calibration(config: CellConfig) -> tuple[ToolLoad, dict[str, Any]]:
+    """The tool load a session on the cell of `config` uses (`session_tool`, with the
+    calibration kept beside the cell file, if any) and the record of the calibration it runs
+    with (`session_record`).
 
     Raises
     ------
     HrcaError
         As `session_tool`; FileFormatError for a bad calibration file.
     """
-    return session_tool(config, CellCalibration.for_cell(config.path))[0]
+    calibration = CellCalibration.for_cell(config.path)
+    load, source = session_tool(config, calibration)
+    return load, session_record(calibration, load, source)
 
 
 def _get(where: str, document: dict[str, Any], name: str) -> Any:

@@ -12,7 +12,7 @@ from hrca.assembly.correction import CalibrationLearner
 from hrca.assembly.skill import Skill
 from hrca.assembly.task import TaskOutcome, TaskSettings
 from hrca.cell.assembly import AssemblySession
-from hrca.cell.calibration import cell_tool_load
+from hrca.cell.calibration import session_calibration
 from hrca.cell.config import CellConfig
 from hrca.cell.devices import CellDevices, Wrap, build_controller, build_devices
 from hrca.cell.events import EventBus, Message
@@ -79,12 +79,14 @@ def teach_on_cell(
         If the cell has no pedal or no tool load, a device fails, or the pedal is not
         pressed in time.
     """
-    tool = cell_tool_load(config)
+    tool, calibration = session_calibration(config)
     devices = build_devices(config, clock)
     if devices.pedal is None:
         raise HrcaError(f"{config.path}: teaching on the cell needs a [pedal]")
     controller = build_controller(devices, config.ktc, config.safety, tool)
-    session = TeachingSession(devices, controller, out, robot_name(config), events)
+    session = TeachingSession(
+        devices, controller, out, robot_name(config), events, calibration=calibration
+    )
     holes = (
         []
         if detector is None

@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 from hrca.assembly.skill import Skill
 from hrca.assembly.task import TaskSettings
 from hrca.cell.assembly import AssemblySession
-from hrca.cell.calibration import cell_tool_load
+from hrca.cell.calibration import session_calibration
 from hrca.cell.config import CellConfig
 from hrca.cell.devices import Wrap, build_controller, build_devices
 from hrca.cell.events import EventBus
@@ -50,7 +50,7 @@ class RealStationCell(StationCell):
         self._kinematics: ArmKinematics | None = None
 
     def teach(self, wrap: Wrap, out: Path, events: EventBus) -> TeachingOutcome:
-        tool = cell_tool_load(self.config)  # the cell file's, else the calibrated one
+        tool, calibration = session_calibration(self.config)  # the cell file's, else calibrated
         devices = build_devices(self.config)
         if devices.pedal is None:
             raise HrcaError(f"{self.config.path}: teaching on the cell needs a [pedal]")
@@ -61,7 +61,9 @@ class RealStationCell(StationCell):
         c = self.config
         controller = build_controller(devices, c.ktc, c.safety, tool)
         with devices:
-            session = TeachingSession(wrap(devices), controller, out, robot_name(c), events)
+            session = TeachingSession(
+                wrap(devices), controller, out, robot_name(c), events, calibration=calibration
+            )
             return session.run(holes)
 
     def assemble(

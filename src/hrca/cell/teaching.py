@@ -8,6 +8,7 @@ import contextlib
 import logging
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -36,10 +37,12 @@ def open_demonstration(
     sensor: ForceTorqueSensor,
     controller: AdmittanceController | DriveTrain,
     T_base_hole: Pose | None = None,
+    calibration: dict[str, Any] | None = None,
 ) -> DemonstrationWriter:
     """The demonstration file of one teaching run, described the same way by every writer:
     with the KTC its gains and its control frame, in the native teach mode the drive train's
-    model as the gains; the sensor's frame and `T_tool_sensor` from `sensor`."""
+    model as the gains; the sensor's frame and `T_tool_sensor` from `sensor`; the
+    calibration it ran with (`hrca.cell.calibration.session_record`) where given."""
     if isinstance(controller, AdmittanceController):
         gains = controller.gains
         kind, frame = "ktc", gains.frame.name.lower()
@@ -59,6 +62,7 @@ def open_demonstration(
         sensor_frame="sensor",
         control_frame=frame,
         T_base_hole=T_base_hole,
+        calibration=calibration,
         overwrite=True,
     )
 
@@ -100,6 +104,9 @@ class TeachingSession:
     on_cycle : callable, optional
         Called every cycle with (state, wrench, KTC step) after the sample is recorded (the
         twin's simulated teacher moves there).
+    calibration : dict, optional
+        The calibration the session runs with, recorded in the file
+        (`hrca.cell.calibration.session_record`).
     """
 
     def __init__(
@@ -112,6 +119,7 @@ class TeachingSession:
         start_timeout: float = 120.0,
         max_duration: float = 300.0,
         on_cycle: Callable[[RobotState, Wrench, KTCStep], None] | None = None,
+        calibration: dict[str, Any] | None = None,
     ) -> None:
         if devices.pedal is None:
             raise HrcaError("teaching needs a pedal; the cell has none")
@@ -120,6 +128,7 @@ class TeachingSession:
         self.events = events or EventBus()
         self.start_timeout, self.max_duration = start_timeout, max_duration
         self.on_cycle = on_cycle
+        self.calibration = calibration
         idle = Pose([0.5, 0.0, 0.5])  # compile the KTC's core now, not in the first cycle
         controller.reset(idle)
         controller.step(idle, np.zeros(6), 0.0, False)
@@ -150,7 +159,9 @@ class TeachingSession:
         recording = (
             contextlib.nullcontext()
             if self.out is None
-            else open_demonstration(self.out, self.robot_name, sensor, self.controller)
+            else open_demonstration(
+                self.out, self.robot_name, sensor, self.controller, calibration=self.calibration
+            )
         )
         with recording as writer:
             if writer is not None:

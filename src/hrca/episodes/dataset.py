@@ -501,7 +501,6 @@ class EpisodeDataset:
             entry["camera"] = None
         _partial(old.path).unlink(missing_ok=True)
         os.replace(self.folder / pending["path"], old.path)
-        entry.update(pending.get("fields", {}))
         entry["trim"] = None
         entry["created"] = _now()
         entry.update(_summary(_episode(self.folder, entry, str(self.index_path))))
@@ -519,15 +518,11 @@ class EpisodeDataset:
     # -- changes ----------------------------------------------------------------------
 
     @contextlib.contextmanager
-    def recording(
-        self,
-        task: str = DEFAULT_TASK,
-        calibration: dict[str, Any] | None = None,
-        notes: str = "",
-    ) -> Iterator[NewTake]:
+    def recording(self, task: str = DEFAULT_TASK, notes: str = "") -> Iterator[NewTake]:
         """Record a new demonstration episode: the block writes its files at the paths it is
         given (`NewTake`); the episode is in the index (``"recording"``) before the block
-        starts and settled from its files when the block ends, whether it raises or not.
+        starts and settled from its files when the block ends, whether it raises or not (its
+        samples, duration and calibration read from the demonstration file).
 
         The caller may set ``success`` after with `set_success`.
         """
@@ -547,7 +542,7 @@ class EpisodeDataset:
                     "status": "recording",
                     "created": _now(),
                     "task": task,
-                    "calibration": calibration,
+                    "calibration": None,
                     "notes": notes,
                     "owner": owner,
                 }
@@ -561,9 +556,7 @@ class EpisodeDataset:
                 self._recover()
 
     @contextlib.contextmanager
-    def rerecording(
-        self, index: int, calibration: dict[str, Any] | None = None
-    ) -> Iterator[NewTake]:
+    def rerecording(self, index: int) -> Iterator[NewTake]:
         """Record episode `index` again: the new take replaces the old one (keeping its
         number and task, its trim cleared) only if it is complete when the block ends; else
         the old take stays and the unfinished one becomes an episode of its own.
@@ -586,8 +579,6 @@ class EpisodeDataset:
                 raise InvalidInputError(f"episode {index} is being recorded now")
             name = Path(entry["path"]).stem + ".rerecord"
             pending = {"path": name + ".h5", "camera": camera_path(name + ".h5").name}
-            if calibration is not None:
-                pending["fields"] = {"calibration": calibration}
             for leftover in (self.folder / pending["path"], self.folder / pending["camera"]):
                 if leftover.exists() or _partial(leftover).exists():
                     raise InvalidInputError(f"{leftover} exists: move it away first")
@@ -751,7 +742,7 @@ def _demonstration_name(number: int) -> str:
 
 
 def _summary(episode: Episode) -> dict[str, Any]:
-    """Status, samples and duration of a demonstration episode from its file."""
+    """Status, samples, duration and calibration of a demonstration episode from its file."""
     if episode.kind != "demonstration":
         return {"status": "complete"}
     return _summary_of(episode.file)
@@ -768,4 +759,5 @@ def _summary_of(path: Path) -> dict[str, Any]:
         "status": "complete" if demo.complete else "incomplete",
         "samples": len(demo),
         "duration_s": duration,
+        "calibration": demo.calibration,
     }

@@ -12,6 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hrca.assembly.skill import Skill
+from hrca.cell.calibration import session_record
 from hrca.cell.devices import Wrap, build_controller
 from hrca.cell.events import EventBus
 from hrca.cell.teaching import TeachingSession
@@ -141,6 +142,7 @@ def teach_in_twin(
             events,
             max_duration=max_duration,
             on_cycle=guide,
+            calibration=session_record(None, load, "measured in the twin before teaching"),
         )
         if scenario is not None:
             scenario(cell, session.events)
