@@ -10,12 +10,10 @@ import pytest
 from hrca.assembly.skill import Skill
 from hrca.cell.events import CycleSample, EventBus, SafetyStop, SessionEnded, StepChanged
 from hrca.cell.operator_stop import StopLatch
-from hrca.cell.replay import (
+from hrca.cell.replay import ReplaySession, ReplaySettings, aligned_error
+from hrca.cell.replay_path import (
     ReplayPath,
     ReplayRefusedError,
-    ReplaySession,
-    ReplaySettings,
-    aligned_error,
     demonstration_path,
     resolve_source,
 )

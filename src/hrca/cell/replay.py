@@ -1,24 +1,23 @@
 """Safe replay of a tool path on any cell, real or twin: a recorded demonstration's measured
 path with its timing, or a skill's plan to a given hole.
 
-A `ReplaySession` first checks the whole movement before anything moves (each refusal a
-`ReplayRefusedError` naming the numbers): the path and the lead-in stay in the workspace box, the
-robot is near the path's start, the path at the chosen speed fraction stays within the speed
-limits. It then eases in from where the robot is to the path's start on a straight line
-(`hrca.control.motion.straight_line`, at most `ReplaySettings.ease_speed`), runs the path one
-`Robot.command` per control cycle (time scaled by 1/speed fraction, resampled to the control
-period: position linear, orientation slerp), and on request returns to where it started
-(backing off along the tool's axis first, then a straight line). A pedal press, an external
-stop, a device error, a force beyond the limits or an unusable F/T reading hold the robot at
-once and end the movement. Everything is published on an `EventBus` like the other sessions.
+A `ReplaySession` takes a `ReplayPath` (`hrca.cell.replay_path`) and first checks the whole
+movement before anything moves (each refusal a `ReplayRefusedError` naming the numbers): the
+path and the lead-in stay in the workspace box, the robot is near the path's start, the path
+at the chosen speed fraction stays within the speed limits. It then eases in from where the
+robot is to the path's start on a straight line (`hrca.control.motion.straight_line`, at
+most `ReplaySettings.ease_speed`), runs the path one `Robot.command` per control cycle (time
+scaled by 1/speed fraction, resampled to the control period: position linear, orientation
+slerp), and on request returns to where it started (backing off along the tool's axis first,
+then a straight line). A pedal press, an external stop, a device error, a force beyond the
+limits or an unusable F/T reading hold the robot at once and end the movement. Everything is
+published on an `EventBus` like the other sessions.
 """
 
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import dataclass, field, replace
-from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
@@ -27,14 +26,19 @@ from hrca.assembly.skill import Skill
 from hrca.cell.config import CellConfig
 from hrca.cell.devices import CellDevices, build_devices
 from hrca.cell.events import CycleSample, EventBus, SafetyStop, SessionEnded, StepChanged
+from hrca.cell.replay_path import (
+    ReplayPath,
+    ReplayRefusedError,
+    Source,
+    in_workspace,
+    source_path,
+)
 from hrca.control.admittance import SafetyLimits
 from hrca.control.motion import straight_line
 from hrca.devices import Clock, RobotMode, RobotState, SinglePresses, StepSignal, stale
 from hrca.dmp.resampling import resample, resample_quaternions
-from hrca.episodes.reference import is_reference, resolve
-from hrca.errors import FileFormatError, HrcaError, InvalidInputError
-from hrca.geometry import Pose, quat_angle, quat_continuous, quat_rotate
-from hrca.recording import Demonstration, read_demonstration
+from hrca.errors import HrcaError, InvalidInputError
+from hrca.geometry import Pose, quat_angle, quat_rotate
 from hrca.validation import float_in, positive_float
 from hrca.vision.bar_fit import locate_hole
 from hrca.vision.pipeline import Detector
@@ -56,118 +60,10 @@ PROMPTS = {
 #: for [s], and what the worker is told.
 HOME_CONFIRM_TIMEOUT = 60.0
 CONFIRM_HOME = "Stopped; press the pedal to return to where the replay started."
-#: Fewest samples, and shortest duration [s], of a path worth replaying.
-MIN_SAMPLES, MIN_DURATION = 10, 0.05
 #: A cycle longer than this many control periods advances the path by this many only.
 MAX_LATE = 2.0
 #: Closer than this [m, rad] the robot is at the path's start already (no lead-in).
 AT_START = (1e-4, 1e-3)
-
-
-class ReplayRefusedError(HrcaError):
-    """The replay was refused before anything moved; the message says why, with the
-    numbers."""
-
-
-@dataclass(frozen=True)
-class ReplayPath:
-    """A tool path to replay, base frame.
-
-    Parameters
-    ----------
-    times : ndarray, shape (N,)
-        From the path's start [s], strictly increasing, times[0] = 0.
-    positions : ndarray, shape (N, 3)
-        T_base_tool positions [m].
-    quaternions : ndarray, shape (N, 4)
-        T_base_tool orientations (w, x, y, z), unit, signs made continuous.
-    source : str
-        What it is, in a few words (for messages).
-    """
-
-    times: NDArray
-    positions: NDArray
-    quaternions: NDArray
-    source: str
-
-    def __len__(self) -> int:
-        return int(self.times.shape[0])
-
-    @property
-    def duration(self) -> float:
-        """[s]."""
-        return float(self.times[-1])
-
-    def start(self) -> Pose:
-        """The first pose, T_base_tool."""
-        return Pose(self.positions[0], self.quaternions[0])
-
-    @classmethod
-    def checked(
-        cls, times: NDArray, positions: NDArray, quaternions: NDArray, source: str
-    ) -> ReplayPath:
-        """A path from raw samples, refused (`ReplayRefusedError`) if it has NaN or infinite
-        values, too few samples (< `MIN_SAMPLES`), is too short (< `MIN_DURATION`), or its
-        times do not increase."""
-        times = np.asarray(times, dtype=np.float64).reshape(-1)
-        positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
-        quaternions = np.asarray(quaternions, dtype=np.float64).reshape(-1, 4)
-        n = times.shape[0]
-        if positions.shape[0] != n or quaternions.shape[0] != n:
-            raise ReplayRefusedError(
-                f"{source}: {n} times but {positions.shape[0]} positions and "
-                f"{quaternions.shape[0]} quaternions"
-            )
-        named = (("times", times), ("positions", positions), ("quaternions", quaternions))
-        for name, values in named:
-            bad = ~np.all(np.isfinite(values.reshape(n, -1)), axis=1)
-            if bad.any():
-                raise ReplayRefusedError(
-                    f"{source}: {int(bad.sum())} samples with NaN or infinite {name}, the first "
-                    f"at sample {int(np.argmax(bad))}"
-                )
-        if n < MIN_SAMPLES:
-            raise ReplayRefusedError(f"{source}: {n} samples, at least {MIN_SAMPLES} needed")
-        steps = np.diff(times)
-        if np.any(steps <= 0):
-            k = int(np.argmax(steps <= 0))
-            raise ReplayRefusedError(f"{source}: the times do not increase at sample {k + 1}")
-        if times[-1] - times[0] < MIN_DURATION:
-            raise ReplayRefusedError(
-                f"{source}: {1e3 * (times[-1] - times[0]):.1f} ms long, at least "
-                f"{1e3 * MIN_DURATION:.0f} ms needed"
-            )
-        norms = np.linalg.norm(quaternions, axis=1)
-        if np.any(np.abs(norms - 1.0) > 1e-3):
-            k = int(np.argmax(np.abs(norms - 1.0) > 1e-3))
-            raise ReplayRefusedError(f"{source}: quaternion {k} has norm {norms[k]:.4f}, not 1")
-        quaternions = quat_continuous(quaternions / norms[:, None])
-        return cls(times - times[0], positions, quaternions, source)
-
-
-def demonstration_path(
-    demonstration: Demonstration, allow_incomplete: bool = False, name: str = "the demonstration"
-) -> ReplayPath:
-    """The measured tool path of `demonstration` with its timing (`ReplayPath.checked`);
-    refused where the recording never finished (``complete`` False) unless
-    `allow_incomplete`."""
-    if not demonstration.complete and not allow_incomplete:
-        raise ReplayRefusedError(
-            f"{name} is incomplete (its recording never finished; {len(demonstration)} samples "
-            "up to the last flush): replay it only on purpose (allow_incomplete)"
-        )
-    return ReplayPath.checked(
-        demonstration.times, demonstration.positions, demonstration.quaternions, name
-    )
-
-
-def skill_path(
-    skill: Skill, T_base_tool: Pose, T_base_hole: Pose, dt: float, name: str = "the skill"
-) -> ReplayPath:
-    """The skill's plan from `T_base_tool` (the tool now) to the hole at `T_base_hole`, every
-    `dt` [s] (`Skill.plan`, with its settle at the goal)."""
-    plan = skill.plan(T_base_tool, T_base_hole, dt)
-    return ReplayPath.checked(plan.times, plan.positions, plan.quaternions, name)
 
 
 @dataclass(frozen=True)
@@ -424,11 +320,11 @@ class ReplaySession:
                 f"start of {self.path.source} (at most {1e3 * s.max_start_distance:.0f} mm and "
                 f"{math.degrees(s.max_start_angle):.0f}°): move it nearer first"
             )
-        _in_workspace(self.path.positions, limits, f"{self.path.source}")
+        in_workspace(self.path.positions, limits, f"{self.path.source}")
         lead: list[Pose] = []
         if distance > AT_START[0] or angle > AT_START[1]:
             lead = straight_line(T_base_tool, start, s.ease_speed, period, s.ease_angular_speed)
-            _in_workspace(np.array([p.position for p in lead]), limits, "the lead-in")
+            in_workspace(np.array([p.position for p in lead]), limits, "the lead-in")
         at, positions, quaternions = self.commands()
         speed = np.linalg.norm(np.diff(positions, axis=0), axis=1) / period
         turn = quat_angle(quaternions[1:], quaternions[:-1]) / period
@@ -546,7 +442,7 @@ class ReplaySession:
         back = straight_line(now, backed, s.ease_speed, period, s.ease_angular_speed)
         line = straight_line(backed, home, s.ease_speed, period, s.ease_angular_speed)
         poses = back + line
-        _in_workspace(np.array([p.position for p in poses]), s.limits, "the return home")
+        in_workspace(np.array([p.position for p in poses]), s.limits, "the return home")
         self._step("return_home")
         self._follow(poses, _Trace())
         for _ in range(round(0.1 / period)):  # settle on the home pose, still watched
@@ -664,92 +560,6 @@ class ReplaySession:
 
     def _end(self, success: bool, message: str) -> None:
         self.events.publish(SessionEnded(self.devices.clock.now(), SESSION, success, message))
-
-
-def _in_workspace(positions: NDArray, limits: SafetyLimits, what: str) -> None:
-    """Refuse (`ReplayRefusedError`) positions (N, 3) [m] outside the workspace box, naming
-    the first sample outside, where it is and the box."""
-    low, high = np.array(limits.workspace)
-    outside = np.any((positions < low) | (positions > high), axis=1)
-    if outside.any():
-        k = int(np.argmax(outside))
-        raise ReplayRefusedError(
-            f"{what} leaves the workspace: sample {k} of {len(positions)} is at "
-            f"{_mm(positions[k], 1)} mm, outside the box {_mm(low)}–{_mm(high)} mm"
-        )
-
-
-def _mm(point: NDArray, decimals: int = 0) -> str:
-    """A point [m] in mm, as [x, y, z]."""
-    return "[" + ", ".join(f"{1e3 * v:.{decimals}f}" for v in point) + "]"
-
-
-#: What `resolve_source` reads: a demonstration, or a skill.
-Source = Demonstration | Skill
-
-_HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
-
-
-def resolve_source(path: str | os.PathLike) -> Source:
-    """What PATH names, told by its format (not its name): an HDF5 demonstration file
-    (`read_demonstration`) or a skill's JSON document (`Skill.load`); or one episode of a
-    dataset, ``DATASET:N`` (`hrca.episodes.reference`), as its trim keeps it.
-
-    Raises
-    ------
-    FileNotFoundError
-        If there is no such file.
-    FileFormatError
-        If it is neither, or damaged.
-    """
-    if is_reference(str(path)):
-        _, chosen = resolve(str(path))
-        if len(chosen) != 1:
-            raise InvalidInputError(f"a replay takes one episode, {path} names {len(chosen)}")
-        return chosen[0].demonstration()
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"no demonstration or skill file at {path}")
-    with path.open("rb") as f:
-        head = f.read(len(_HDF5_SIGNATURE))
-    if head == _HDF5_SIGNATURE:
-        return read_demonstration(path)
-    if head.lstrip()[:1] == b"{":
-        return Skill.load(path)
-    raise FileFormatError(
-        f"{path} is neither a demonstration (HDF5) nor a skill (JSON): it begins with {head!r}"
-    )
-
-
-def source_path(
-    source: Source,
-    T_base_tool: Pose,
-    dt: float,
-    T_base_hole: Pose | None = None,
-    allow_incomplete: bool = False,
-    name: str | None = None,
-) -> ReplayPath:
-    """The path to replay from `source`: a demonstration's measured path
-    (`demonstration_path`; `T_base_hole` must be None: it replays where it was recorded),
-    or a skill's plan from the tool at `T_base_tool` to the hole at `T_base_hole`
-    (`skill_path`, every `dt` [s]).
-
-    Raises
-    ------
-    InvalidInputError
-        If a skill comes without a hole, or a demonstration with one.
-    ReplayRefusedError
-        If the path is not fit to replay.
-    """
-    if isinstance(source, Skill):
-        if T_base_hole is None:
-            raise InvalidInputError("replaying a skill needs the hole to plan it to")
-        return skill_path(source, T_base_tool, T_base_hole, dt, name or "the skill")
-    if T_base_hole is not None:
-        raise InvalidInputError(
-            "a demonstration replays the path it recorded; a hole applies to a skill only"
-        )
-    return demonstration_path(source, allow_incomplete, name or "the demonstration")
 
 
 def replay_on_cell(

@@ -49,7 +49,8 @@ def replay(
     checked first (workspace, distance to the start, speeds), eased in at ≤ 50 mm/s, the
     pedal stops it."""
     from hrca.cell.events import EventBus
-    from hrca.cell.replay import ReplaySettings, aligned_error, resolve_source
+    from hrca.cell.replay import ReplaySettings, aligned_error
+    from hrca.cell.replay_path import resolve_source
     from hrca.cli.progress import print_event
 
     with clean_errors():

@@ -8,13 +8,8 @@ from collections.abc import Callable
 
 from hrca.assembly.skill import Skill
 from hrca.cell.events import EventBus
-from hrca.cell.replay import (
-    ReplayOutcome,
-    ReplaySession,
-    ReplaySettings,
-    Source,
-    source_path,
-)
+from hrca.cell.replay import ReplayOutcome, ReplaySession, ReplaySettings
+from hrca.cell.replay_path import Source, source_path
 from hrca.cell.twin.devices import twin_devices
 from hrca.control.motion import move_to
 from hrca.errors import InvalidInputError
