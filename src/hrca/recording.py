@@ -1010,7 +1010,9 @@ def _room(path: Path) -> int:
 # -- reading ------------------------------------------------------------------------------
 
 
-def _open(path: Path) -> h5py.File:
+def open_for_reading(path: Path) -> h5py.File:
+    """An HDF5 file hrca wrote in SWMR mode, opened to read: also one whose writer died
+    (`FileFormatError` for other damage; `FileNotFoundError` where there is none)."""
     try:
         return h5py.File(path, "r")
     except FileNotFoundError:
@@ -1114,7 +1116,7 @@ def read_demonstration(path: str | os.PathLike) -> Demonstration:
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"no demonstration file at {path}")
-    with _open(path) as f:
+    with open_for_reading(path) as f:
         try:
             return _read(f, str(path))
         except (OSError, KeyError, TypeError, ValueError) as error:
@@ -1259,5 +1261,6 @@ __all__ = [
     "DemonstrationWriter",
     "RecordingBackloggedError",
     "RecordingClosedError",
+    "open_for_reading",
     "read_demonstration",
 ]

@@ -110,7 +110,8 @@ class PathPlanned(Event):
 
 @dataclass(frozen=True)
 class Recorded(Event):
-    """More of a demonstration is safely on disk (after each block the recording writes).
+    """More of a demonstration is safely on disk (published in the first cycle after the
+    recording's writer thread flushed one or more blocks).
 
     Parameters
     ----------

@@ -38,7 +38,7 @@ from hrca.files import make_folder, replace_file, writable_target, write_error
 from hrca.geometry import Pose
 
 # The demonstration file's reader of SWMR files whose writer died: one way to open them.
-from hrca.recording import _open as _open_hdf5
+from hrca.recording import open_for_reading
 from hrca.validation import unit_quaternions
 
 log = logging.getLogger(__name__)
@@ -431,7 +431,7 @@ def read_camera_recording(path: str | os.PathLike) -> CameraRecording:
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"no camera recording at {path}")
-    with _open_hdf5(path) as f:
+    with open_for_reading(path) as f:
         try:
             return _read(f, str(path))
         except FileFormatError:
