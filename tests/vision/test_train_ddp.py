@@ -4,16 +4,17 @@
 import json
 import os
 import subprocess
-import sys
 
 import numpy as np
 import pytest
 import torch
 from PIL import Image
+from typer.testing import CliRunner
 
+from hrca.cli import app
 from hrca.errors import InvalidInputError
 from hrca.vision.augmentation import Augment
-from hrca.vision.distributed import World
+from hrca.vision.distributed import World, torchrun_command
 from hrca.vision.labelme import Annotation, Shape, write_labelme
 from hrca.vision.model import ModelConfig, build_model, load_model
 from hrca.vision.train import TrainConfig, train
@@ -70,13 +71,12 @@ def ddp(frames, tmp_path_factory):
     no GPU); the output folder and the launcher's result."""
     out = tmp_path_factory.mktemp("ddp")
     (out / "tiny.json").write_text(json.dumps(TINY))
-    options = [f"--{k.replace('_', '-')}={v}" for k, v in RUN.items()]
-    command = [
-        *(sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc-per-node=2"),
-        *("-m", "hrca.vision.train", "--data", str(frames), "--out", str(out / "ddp")),
-        *("--model-config", str(out / "tiny.json"), f"--crop={CROP}", "--trace", str(out)),
-        *options,
+    arguments = [
+        *("--data", str(frames), "--out", str(out / "ddp"), f"--crop={CROP}"),
+        *("--model-config", str(out / "tiny.json"), "--trace", str(out)),
+        *(f"--{k.replace('_', '-')}={v}" for k, v in RUN.items()),
     ]
+    command = torchrun_command(2, "hrca.vision.train", arguments)
     # gloo over the loopback; one thread per process on the 2 cores, idle threads asleep.
     env = os.environ | {"GLOO_SOCKET_IFNAME": "lo", "OMP_WAIT_POLICY": "PASSIVE"}
     result = subprocess.run(
@@ -162,3 +162,37 @@ def test_sampling_must_be_sharded_and_fit_the_data(frames, tmp_path):
         "a step needs 5 images per process (micro_batches 1 × batch_size 5), but 4 images "
         "over 1 process(es) give 4 each"
     )
+
+
+def test_the_cli_trains_with_torchrun_when_asked_for_processes(tmp_path, monkeypatch):
+    """`hrca vision train --nproc-per-node 2` runs the command the launch above ran, with
+    the command's own options and the CPU cores shared between the processes."""
+    calls = []
+    monkeypatch.setattr(
+        subprocess,
+        "run",
+        lambda command, check: calls.append(command) or subprocess.CompletedProcess(command, 0),
+    )
+    monkeypatch.setattr(os, "cpu_count", lambda: 16)
+    options = ["--data", "a", "--data", "b", "--out", "m.safetensors", "--steps", "7"]
+    result = CliRunner().invoke(app, ["vision", "train", *options, "--nproc-per-node", "2"])
+    assert result.exit_code == 0, result.output
+    assert calls == [
+        torchrun_command(
+            2,
+            "hrca.vision.train",
+            [
+                *options[:-2],
+                "--steps=7",
+                "--seed=0",
+                "--architecture",
+                "mobilenet_v3_fpn",
+                "--threads=8",
+            ],
+        )
+    ]
+    result = CliRunner().invoke(
+        app, ["vision", "train", "--data", "a", "--architecture", "x", "--nproc-per-node", "2"]
+    )
+    assert result.exit_code == 1
+    assert len(calls) == 1  # refused before torchrun

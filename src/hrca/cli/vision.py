@@ -43,8 +43,21 @@ def vision_train(
         Path | None, typer.Option(help="Local weights to start from (e.g. COCO).")
     ] = None,
     seed: Annotated[int, typer.Option(min=0, help="Seed of weights, order and augmentation.")] = 0,
+    nproc_per_node: Annotated[
+        int,
+        typer.Option(
+            "--nproc-per-node",
+            min=1,
+            help="Processes (one per GPU, or CPU cores shared): torchrun, data-parallel.",
+        ),
+    ] = 1,
 ) -> None:
-    """Train a Mask R-CNN hole detector on labelme folders (from scratch, or from --init)."""
+    """Train a Mask R-CNN hole detector on labelme folders (from scratch, or from --init);
+    with --nproc-per-node N as N data-parallel processes (python -m hrca.vision.train under
+    torchrun, each with its share of every step's batch: docs/vision.md)."""
+    if nproc_per_node > 1:
+        _train_with_torchrun(nproc_per_node, data, out, steps, architecture, init, seed)
+        return
     from dataclasses import replace
 
     from rich.progress import Progress
@@ -74,6 +87,36 @@ def vision_train(
         f"{result.steps} steps in {result.wall_time_s / 60:.1f} min; final losses: {losses}. "
         f"Checkpoint: {result.path}"
     )
+
+
+def _train_with_torchrun(
+    processes: int,
+    data: list[Path],
+    out: Path,
+    steps: int,
+    architecture: str,
+    init: Path | None,
+    seed: int,
+) -> None:
+    import os
+    import subprocess
+
+    from hrca.vision.distributed import torchrun_command
+    from hrca.vision.model import ModelConfig
+
+    with clean_errors():
+        ModelConfig(architecture=architecture)  # refused here, not in each process
+    arguments = [a for folder in data for a in ("--data", str(folder))]
+    arguments += ["--out", str(out), f"--steps={steps}", f"--seed={seed}"]
+    arguments += ["--architecture", architecture, *(() if init is None else ("--init", str(init)))]
+    arguments.append(f"--threads={max(1, (os.cpu_count() or 1) // processes)}")
+    command = torchrun_command(processes, "hrca.vision.train", arguments)
+    console.print(f"Training with {processes} processes: {' '.join(command)}")
+    code = subprocess.run(command, check=False).returncode
+    if code != 0:
+        console.print(f"[red]torchrun exited with {code}[/red]")
+        raise typer.Exit(code)
+    console.print(f"Checkpoint: {out.with_suffix('.safetensors')}")
 
 
 @vision_app.command("eval")

@@ -12,7 +12,8 @@ from __future__ import annotations
 
 import datetime
 import os
-from collections.abc import Iterator, Mapping
+import sys
+from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 
@@ -93,6 +94,16 @@ class World:
     def backend(self) -> str:
         """ "nccl" for GPUs, "gloo" for CPUs."""
         return "nccl" if self.device().type == "cuda" else "gloo"
+
+
+def torchrun_command(processes: int, module: str, arguments: Sequence[str]) -> list[str]:
+    """The command that runs ``python -m module arguments`` as `processes` processes on this
+    machine: ``torchrun --standalone`` (``python -m torch.distributed.run``, a rendezvous of
+    its own on a free local port) with this interpreter."""
+    return [
+        *(sys.executable, "-m", "torch.distributed.run", "--standalone"),
+        *(f"--nproc-per-node={processes}", "-m", module, *arguments),
+    ]
 
 
 @contextmanager
