@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 from rich.table import Table
 
 from hrca.cli.app import checked, clean_errors, console, score_threshold, vision_app
+
+if TYPE_CHECKING:
+    from hrca.vision.model import ModelConfig
 
 
 @vision_app.command("synth")
@@ -62,15 +65,10 @@ def vision_train(
 
     from rich.progress import Progress
 
-    from hrca.vision.model import ModelConfig
     from hrca.vision.train import TrainConfig, train
 
     with clean_errors():
-        model_config = (
-            ModelConfig.resnet50()
-            if architecture == "resnet50_fpn"
-            else ModelConfig(architecture=architecture)
-        )
+        model_config = _model_config(architecture)
         config = replace(TrainConfig(), steps=steps, seed=seed)
         with Progress(console=console) as bar:
             task = bar.add_task("training", total=steps)
@@ -89,6 +87,15 @@ def vision_train(
     )
 
 
+def _model_config(architecture: str) -> ModelConfig:
+    """The light architectures as named, the R50 as `ModelConfig.resnet50` (its anchors)."""
+    from hrca.vision.model import ModelConfig
+
+    if architecture == "resnet50_fpn":
+        return ModelConfig.resnet50()
+    return ModelConfig(architecture=architecture)
+
+
 def _train_with_torchrun(
     processes: int,
     data: list[Path],
@@ -102,10 +109,9 @@ def _train_with_torchrun(
     import subprocess
 
     from hrca.vision.distributed import torchrun_command
-    from hrca.vision.model import ModelConfig
 
     with clean_errors():
-        ModelConfig(architecture=architecture)  # refused here, not in each process
+        _model_config(architecture)  # refused here, not in each process
     arguments = [a for folder in data for a in ("--data", str(folder))]
     arguments += ["--out", str(out), f"--steps={steps}", f"--seed={seed}"]
     arguments += ["--architecture", architecture, *(() if init is None else ("--init", str(init)))]
