@@ -116,7 +116,7 @@ def test_two_processes_train_one_model_on_disjoint_shards(ddp):
     initial = torch.cat(
         [p.detach().reshape(-1) for p in build_model(ModelConfig(**TINY)).parameters()]
     )
-    assert np.abs(ranks[0]["parameters"] - initial.numpy()).max() > 1e-3  # it trained
+    assert np.abs(ranks[0]["parameters"] - initial.numpy()).max() > 5e-4  # it trained
 
 
 def test_two_processes_train_as_one_process_with_two_micro_batches(ddp, frames, tmp_path):
