@@ -8,6 +8,7 @@ from hrca.cli import (  # noqa: F401  (register)
     experiments,
     panel,
     replay,
+    sweep,
     tools,
     twin_server,
     view,

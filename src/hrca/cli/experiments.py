@@ -11,6 +11,28 @@ from rich.table import Table
 
 from hrca.cli.app import clean_errors, console, experiment_app
 
+#: Where an experiment's trials run (`hrca.experiments.executor`).
+EngineOption = Annotated[
+    str, typer.Option(help="Where the trials run: process, ray or dask (docs/sweeps.md).")
+]
+AddressOption = Annotated[
+    str | None,
+    typer.Option(
+        help="A Ray (ray://host:10001, host:6379) or Dask (tcp://host:8786) cluster to join "
+        "(default: a local one of --workers processes)."
+    ),
+]
+WorkersOption = Annotated[
+    int, typer.Option(min=1, max=64, help="Worker processes to run the trials in.")
+]
+
+
+def check_engine(engine: str, address: str | None) -> None:
+    """Refuse a bad --engine/--address before anything slow starts."""
+    from hrca.experiments.executor import check_engine as check
+
+    check(engine, address)
+
 
 @experiment_app.command("ktc")
 def experiment_ktc(
@@ -82,10 +104,12 @@ def experiment_generalization(
     skill_path: Annotated[
         Path | None, typer.Option("--skill", help="Skill file (default: teach one first).")
     ] = None,
-    workers: Annotated[int, typer.Option(min=1, max=64, help="Processes to run trials in.")] = 1,
+    workers: WorkersOption = 1,
     joint_fit: Annotated[
         bool, typer.Option(help="Fit the holes jointly to the cell's bar (else each alone).")
     ] = True,
+    engine: EngineOption = "process",
+    address: AddressOption = None,
 ) -> None:
     """The paper's generalisation experiment: one demonstration, random placements and holes."""
     import time
@@ -94,6 +118,7 @@ def experiment_generalization(
 
     start = time.monotonic()
     with clean_errors():
+        check_engine(engine, address)
         skill = _skill(skill_path, out)
         with console.status("trials") as status:
 
@@ -101,7 +126,7 @@ def experiment_generalization(
                 status.update(f"trial {i + 1}/{trials}: {'ok' if row['success'] else 'failed'}")
 
             results = generalization_experiment(
-                skill, trials, out, detector, progress, workers, joint_fit
+                skill, trials, out, detector, progress, workers, joint_fit, engine, address
             )
     console.print(
         f"{results['successes']}/{trials} assembled ({100 * results['success_rate']:.1f} %) in "
@@ -128,7 +153,7 @@ def experiment_miscalibration(
     skill_path: Annotated[
         Path | None, typer.Option("--skill", help="Skill file (default: teach one first).")
     ] = None,
-    workers: Annotated[int, typer.Option(min=1, max=64, help="Processes to run trials in.")] = 1,
+    workers: WorkersOption = 1,
     error: Annotated[
         list[str] | None,
         typer.Option(help="A calibration error MM,DEG (repeatable; default: the sweep)."),
@@ -143,6 +168,8 @@ def experiment_miscalibration(
     learning_runs: Annotated[
         int, typer.Option(min=0, max=1000, help="Runs of each learning sequence (0: none).")
     ] = 20,
+    engine: EngineOption = "process",
+    address: AddressOption = None,
 ) -> None:
     """Insertion with the camera's calibration off and tight holes, with and without the
     force-guided search."""
@@ -166,6 +193,7 @@ def experiment_miscalibration(
         unknown = set(treatment or ()) - set(TREATMENTS)
         if unknown:
             raise InvalidInputError(f"--treatment must be one of {list(TREATMENTS)}, got {unknown}")
+        check_engine(engine, address)
         skill = _skill(skill_path, out)
         with console.status("trials") as status:
             miscalibration_experiment(
@@ -179,6 +207,8 @@ def experiment_miscalibration(
                 tuple(treatment) if treatment else tuple(TREATMENTS),
                 lambda done, total: status.update(f"trial {done}/{total}"),
                 learning_runs,
+                engine,
+                address,
             )
     console.print((out / "report.md").read_text(encoding="utf-8"))
     console.print(f"Written to {out}/results.json and report.md")
@@ -192,13 +222,16 @@ def experiment_moving_bar(
     skill_path: Annotated[
         Path | None, typer.Option("--skill", help="Skill file (default: teach one first).")
     ] = None,
-    workers: Annotated[int, typer.Option(min=1, max=64, help="Processes to run trials in.")] = 1,
+    workers: WorkersOption = 1,
+    engine: EngineOption = "process",
+    address: AddressOption = None,
 ) -> None:
     """A bar carried 2–5 cm and turned up to 15° while the robot approaches: the goal follows
     the hole (and, for comparison, the hole seen once)."""
     from hrca.experiments.moving_bar import moving_bar_experiment
 
     with clean_errors():
+        check_engine(engine, address)
         skill = _skill(skill_path, out)
         with console.status("trials") as status:
             moving_bar_experiment(
@@ -208,6 +241,8 @@ def experiment_moving_bar(
                 detector,
                 workers,
                 lambda done, total: status.update(f"trial {done}/{total}"),
+                engine,
+                address,
             )
     console.print((out / "report.md").read_text(encoding="utf-8"))
     console.print(f"Written to {out}/results.json and report.md")
@@ -324,6 +359,9 @@ def experiment_steps(
         Path | None, typer.Option("--skill", help="Skill file (default: teach one first).")
     ] = None,
     test: Annotated[bool, typer.Option("--test", help="A quick check: 3 assemblies.")] = False,
+    workers: WorkersOption = 1,
+    engine: EngineOption = "process",
+    address: AddressOption = None,
 ) -> None:
     """Steps seen by the cell (no pedal): the bar placed and the parts added inferred from the
     camera and the F/T sensor, the worker's hand in view; precision, recall, delays and false
@@ -337,6 +375,7 @@ def experiment_steps(
     runs = 3 if test else runs
     start = time.monotonic()
     with clean_errors():
+        check_engine(engine, address)
         if skill_path is None:
             with console.status("teaching the demonstration (KTC, simulated worker)"):
                 skill = demonstrate_and_learn(out)
@@ -348,7 +387,9 @@ def experiment_steps(
                 marks = " ".join(f"{k} {v['outcome']}" for k, v in row["boundaries"].items())
                 status.update(f"run {i + 1}/{runs}: {marks}")
 
-            results = steps_experiment(skill, runs, out, detector, progress)
+            results = steps_experiment(
+                skill, runs, out, detector, progress, None, workers, engine, address
+            )
     table = Table(title=f"{runs} assemblies, steps inferred from the scene")
     for column in ("boundary", "precision", "recall", "delay median [s]", "hand in zone"):
         table.add_column(column, justify="right")

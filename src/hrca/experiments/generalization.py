@@ -51,6 +51,8 @@ def generalization_experiment(
     progress: Callable[[int, dict[str, Any]], None] | None = None,
     workers: int = 1,
     joint_fit: bool = True,
+    engine: str = "process",
+    address: str | None = None,
 ) -> dict[str, Any]:
     """`trials` assemblies at random placements and holes (scene seeds FIRST_TRIAL_SEED on).
 
@@ -71,17 +73,25 @@ def generalization_experiment(
     joint_fit : bool
         Whether the detector fits the holes jointly to the cell's bar (False: each on its
         own).
+    engine : str
+        Where the trials run: ``"process"``, ``"ray"`` or ``"dask"``
+        (`hrca.experiments.executor`).
+    address : str, optional
+        The Ray or Dask cluster to join (None: a local one).
 
     Returns
     -------
     dict
-        The results (the same for any number of workers), also written to DIR/results.json,
-        with DIR/report.md.
+        The results (the same for any engine and number of workers), also written to
+        DIR/results.json, with DIR/report.md.
     """
     out_dir.mkdir(parents=True, exist_ok=True)
     seeds = range(FIRST_TRIAL_SEED, FIRST_TRIAL_SEED + trials)
     rows: list[dict[str, Any]] = []
-    for i, row in enumerate(run_trials(_trial, seeds, skill, detector, workers, joint_fit)):
+    runs = run_trials(
+        _trial, seeds, skill, detector, workers, joint_fit, engine=engine, address=address
+    )
+    for i, row in enumerate(runs):
         rows.append(row)
         if progress is not None:
             progress(i, row)

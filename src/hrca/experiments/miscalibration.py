@@ -19,11 +19,11 @@ from hrca.assembly.correction import CalibrationLearner
 from hrca.assembly.search import SearchSettings
 from hrca.assembly.skill import Skill
 from hrca.assembly.task import TaskSettings
-from hrca.cell.twin.assembly import assemble_in_twin
+from hrca.cell.twin.assembly import TwinRun, assemble_in_twin
 from hrca.geometry import Pose, quat_exp
 from hrca.jsonfile import write_json
 from hrca.randomness import Stream, stream
-from hrca.sim.scene import BarGeometry
+from hrca.sim.scene import BarGeometry, PlacementRanges
 from hrca.vision.pipeline import Detector
 
 #: Calibration errors (translation [mm], rotation [deg]) swept.
@@ -54,23 +54,34 @@ def calibration_error(seed: int, mm: float, deg: float) -> Pose:
     return Pose(1e-3 * mm * direction, quat_exp(0.5 * np.radians(deg) * axis))
 
 
-def _trial(skill: Skill, detector: Detector, item: tuple) -> dict[str, Any]:
-    seed, (mm, deg), clearance, treatment = item
-    run = assemble_in_twin(
+def miscalibrated_run(
+    skill: Skill,
+    detector: Detector,
+    seed: int,
+    mm: float,
+    deg: float,
+    clearance_mm: float,
+    settings: TaskSettings,
+    ranges: PlacementRanges | None = None,
+) -> TwinRun:
+    """One assembly of scene `seed` in the twin with the camera's extrinsics off by
+    `calibration_error(seed, mm, deg)` and holes of `clearance_mm` [mm] clearance."""
+    return assemble_in_twin(
         skill,
         seed,
         detector,
-        settings=TaskSettings(search=TREATMENTS[treatment]),
-        bar=BarGeometry(clearance=1e-3 * clearance),
+        settings=settings,
+        ranges=ranges,
+        bar=BarGeometry(clearance=1e-3 * clearance_mm),
         calibration_error=calibration_error(seed, mm, deg),
     )
+
+
+def outcome_row(run: TwinRun) -> dict[str, Any]:
+    """How a run ended, for a row of results: success (the task's word and the bolt in the
+    true hole), the task's word, its message, the localisation error [mm] and the search."""
     search = run.outcome.search
     return {
-        "seed": seed,
-        "error_mm": mm,
-        "error_deg": deg,
-        "clearance_mm": clearance,
-        "treatment": treatment,
         "success": run.outcome.success and run.in_true_hole,
         "reported_success": run.outcome.success,
         "message": run.outcome.message,
@@ -83,6 +94,19 @@ def _trial(skill: Skill, detector: Detector, item: tuple) -> dict[str, Any]:
         "search_time_s": None if search is None else search.duration,
         "search_distance_mm": None if search is None or not search.found else 1e3 * search.distance,
     }
+
+
+def _trial(skill: Skill, detector: Detector, item: tuple) -> dict[str, Any]:
+    seed, (mm, deg), clearance, treatment = item
+    settings = TaskSettings(search=TREATMENTS[treatment])
+    run = miscalibrated_run(skill, detector, seed, mm, deg, clearance, settings)
+    return {
+        "seed": seed,
+        "error_mm": mm,
+        "error_deg": deg,
+        "clearance_mm": clearance,
+        "treatment": treatment,
+    } | outcome_row(run)
 
 
 def _learning(skill: Skill, detector: Detector, item: tuple) -> dict[str, Any]:
@@ -135,6 +159,8 @@ def miscalibration_experiment(
     treatments: tuple[str, ...] = tuple(TREATMENTS),
     progress: Callable[[int, int], None] | None = None,
     learning_runs: int = 20,
+    engine: str = "process",
+    address: str | None = None,
 ) -> dict[str, Any]:
     """`trials` seeds for every (error, clearance, treatment); writes DIR/results.json
     (format ``hrca.experiment.miscalibration``) and DIR/report.md.
@@ -159,6 +185,11 @@ def miscalibration_experiment(
         Runs of each learning sequence (0: none): for each error but none, the same camera
         over runs at different placements, with the search, with and without a
         `CalibrationLearner`.
+    engine : str
+        Where the trials run: ``"process"``, ``"ray"`` or ``"dask"``
+        (`hrca.experiments.executor`).
+    address : str, optional
+        The Ray or Dask cluster to join (None: a local one).
 
     Returns
     -------
@@ -175,7 +206,8 @@ def miscalibration_experiment(
         for treatment in treatments
         for seed in range(FIRST_SEED, FIRST_SEED + trials)
     ]
-    rows = list(run_trials(_trial, items, skill, detector, workers, progress=progress))
+    where = {"engine": engine, "address": address}
+    rows = list(run_trials(_trial, items, skill, detector, workers, progress=progress, **where))
     sequences = [
         (error, learning_runs, learn)
         for error in errors
@@ -189,7 +221,7 @@ def miscalibration_experiment(
         "trials": trials,
         "summary": summarize(rows),
         "per_trial": rows,
-        "learning": list(run_trials(_learning, sequences, skill, detector, workers)),
+        "learning": list(run_trials(_learning, sequences, skill, detector, workers, **where)),
     }
     write_json(out_dir / "results.json", results)
     (out_dir / "report.md").write_text(report(results), encoding="utf-8")

@@ -124,6 +124,8 @@ def moving_bar_experiment(
     detector: str = "classical",
     workers: int = 1,
     progress: Callable[[int, int], None] | None = None,
+    engine: str = "process",
+    address: str | None = None,
 ) -> dict[str, Any]:
     """`trials` carried bars, with the goal following the hole and (for comparison) with the
     hole localised once; writes DIR/results.json (format ``hrca.experiment.moving_bar``) and
@@ -139,6 +141,11 @@ def moving_bar_experiment(
     workers : int
     progress : callable, optional
         Called with (done, all).
+    engine : str
+        Where the trials run: ``"process"``, ``"ray"`` or ``"dask"``
+        (`hrca.experiments.executor`).
+    address : str, optional
+        The Ray or Dask cluster to join (None: a local one).
 
     Returns
     -------
@@ -153,7 +160,18 @@ def moving_bar_experiment(
         for tracking in (True, False)
         for seed in range(FIRST_SEED, FIRST_SEED + trials)
     ]
-    rows = list(run_trials(_trial, items, skill, detector, workers, progress=progress))
+    rows = list(
+        run_trials(
+            _trial,
+            items,
+            skill,
+            detector,
+            workers,
+            progress=progress,
+            engine=engine,
+            address=address,
+        )
+    )
     results = {
         "format": "hrca.experiment.moving_bar",
         "version": 1,

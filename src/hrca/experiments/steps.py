@@ -31,6 +31,7 @@ from hrca.cell.events import Event, EventBus, StepChanged
 from hrca.cell.scene_steps import SceneStepSettings, SceneStepSignal
 from hrca.cell.twin.devices import twin_devices
 from hrca.experiments.generalization import FIRST_TRIAL_SEED
+from hrca.experiments.trials import run_trials
 from hrca.jsonfile import write_json
 from hrca.randomness import Stream, stream
 from hrca.sim.camera import SimRGBDCamera
@@ -40,7 +41,7 @@ from hrca.sim.hand_body import HandGeometry, SimHand, first_clear
 from hrca.sim.pedal import SimStepSignal
 from hrca.sim.scene import sample_scene
 from hrca.sim.worker import SimulatedWorker
-from hrca.vision.pipeline import Detector, make_detector
+from hrca.vision.pipeline import Detector
 
 #: An inferred boundary within this time after the true moment is a hit [s].
 WINDOW = 1.5
@@ -212,6 +213,11 @@ def summarize(rows: list[dict[str, Any]]) -> dict[str, Any]:
     return summary
 
 
+def _trial(skill: Skill, detector: Detector, item: tuple) -> dict[str, Any]:
+    seed, settings = item
+    return run_with_scene_steps(skill, seed, detector, settings)
+
+
 def steps_experiment(
     skill: Skill,
     runs: int,
@@ -219,6 +225,9 @@ def steps_experiment(
     detector: str = "classical",
     progress: Callable[[int, dict[str, Any]], None] | None = None,
     settings: SceneStepSettings | None = None,
+    workers: int = 1,
+    engine: str = "process",
+    address: str | None = None,
 ) -> dict[str, Any]:
     """`runs` assemblies (scene seeds FIRST_TRIAL_SEED on) with the steps seen by the scene.
 
@@ -236,21 +245,29 @@ def steps_experiment(
         Called with each run's number and row when it is done.
     settings : SceneStepSettings, optional
         The scene signal's settings.
+    workers : int
+        Workers to run the assemblies in.
+    engine : str
+        Where they run: ``"process"``, ``"ray"`` or ``"dask"`` (`hrca.experiments.executor`).
+    address : str, optional
+        The Ray or Dask cluster to join (None: a local one).
 
     Returns
     -------
     dict
         The results, also written to DIR/results.json (format ``hrca.experiment.steps``),
         with DIR/report.md; both are written again after every run (`runs` says how many
-        are done), so that a long experiment stopped early keeps what it did.
+        are done, in seed order), so that a long experiment stopped early keeps what it did.
     """
     settings = settings or SceneStepSettings()
     out_dir.mkdir(parents=True, exist_ok=True)
-    find_holes = make_detector(detector)
+    items = [(seed, settings) for seed in range(FIRST_TRIAL_SEED, FIRST_TRIAL_SEED + runs)]
     rows: list[dict[str, Any]] = []
     results: dict[str, Any] = {}
-    for i, seed in enumerate(range(FIRST_TRIAL_SEED, FIRST_TRIAL_SEED + runs)):
-        rows.append(run_with_scene_steps(skill, seed, find_holes, settings))
+    for i, row in enumerate(
+        run_trials(_trial, items, skill, detector, workers, engine=engine, address=address)
+    ):
+        rows.append(row)
         results = _results(rows, detector, settings)
         write_json(out_dir / "results.json", results)
         (out_dir / "report.md").write_text(report(results), encoding="utf-8")
