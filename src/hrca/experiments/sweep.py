@@ -117,7 +117,7 @@ PARAMETERS: dict[str, Parameter] = {
         Parameter(
             "clearance_mm",
             "the holes' diameter less the bolt's [mm]",
-            1e3 * _BAR.clearance,
+            round(1e3 * _BAR.clearance, 9),
             high=1e3 * _BAR.bolt_diameter / 2,
             open_low=True,
         ),
@@ -151,13 +151,13 @@ PARAMETERS: dict[str, Parameter] = {
         Parameter(
             "placement_x_mm",
             "the bar's centre placed within ± this of the range's middle, base x [mm]",
-            1e3 * (_RANGES.x[1] - _RANGES.x[0]) / 2,
+            round(1e3 * (_RANGES.x[1] - _RANGES.x[0]) / 2, 9),
             high=100.0,
         ),
         Parameter(
             "placement_y_mm",
             "the bar's centre placed within ± this of the range's middle, base y [mm]",
-            1e3 * (_RANGES.y[1] - _RANGES.y[0]) / 2,
+            round(1e3 * (_RANGES.y[1] - _RANGES.y[0]) / 2, 9),
             high=150.0,
         ),
         Parameter(
@@ -366,10 +366,12 @@ def sweep_trial(skill: Skill, detector: Detector, item: tuple) -> dict[str, Any]
         ),
         search=SEARCHES[_value(point, "search")],
     )
-    x, y = sum(_RANGES.x) / 2, sum(_RANGES.y) / 2
-    dx, dy = 1e-3 * _value(point, "placement_x_mm"), 1e-3 * _value(point, "placement_y_mm")
-    yaw = _value(point, "placement_yaw_deg")
-    ranges = replace(_RANGES, x=(x - dx, x + dx), y=(y - dy, y + dy), yaw_deg=(-yaw, yaw))
+    ranges = None  # the default placement ranges, unless a point changes them
+    if {"placement_x_mm", "placement_y_mm", "placement_yaw_deg"} & set(point):
+        x, y = sum(_RANGES.x) / 2, sum(_RANGES.y) / 2
+        dx, dy = 1e-3 * _value(point, "placement_x_mm"), 1e-3 * _value(point, "placement_y_mm")
+        yaw = _value(point, "placement_yaw_deg")
+        ranges = replace(_RANGES, x=(x - dx, x + dx), y=(y - dy, y + dy), yaw_deg=(-yaw, yaw))
     run = miscalibrated_run(
         skill,
         worker_detector(_value(point, "detector")),
