@@ -149,3 +149,11 @@ def test_a_missing_package_names_the_extra(monkeypatch):
     )
     with pytest.raises(HrcaError, match=r"pip install 'hrca\[ray\]'"):
         make_executor("ray", 2)
+
+
+def test_an_unreachable_ray_cluster_is_named(monkeypatch):
+    monkeypatch.setattr("hrca.experiments.executor.CONNECT_TIMEOUT", 1.0)
+    with pytest.raises(
+        HrcaError, match=r"could not reach the Ray cluster at 'ray://127\.0\.0\.1:9'"
+    ):
+        make_executor("ray", 1, "ray://127.0.0.1:9")

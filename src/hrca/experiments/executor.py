@@ -14,6 +14,7 @@ from __future__ import annotations
 import importlib.util
 import logging
 import multiprocessing
+import socket
 import uuid
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterable, Iterator
@@ -139,6 +140,18 @@ def _missing(engine: str, error: ImportError) -> HrcaError:
     )
 
 
+def _check_reachable(address: str) -> None:
+    """Refuse a Ray address (``ray://host:port`` or ``host:port``) that takes no TCP
+    connection within CONNECT_TIMEOUT (``auto`` and addresses without a port pass)."""
+    host, sep, port = address.removeprefix("ray://").rpartition(":")
+    if not sep or not port.isdigit():
+        return
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), CONNECT_TIMEOUT).close()
+    except OSError as error:
+        raise HrcaError(f"could not reach the Ray cluster at {address!r}: {error}") from error
+
+
 class _InProcess(TrialExecutor):
     """This process: the initializer once, then one item after another."""
 
@@ -200,6 +213,8 @@ class _Ray(TrialExecutor):
         self.workers = workers
         self._ray = ray
         self._owns_ray = not ray.is_initialized()
+        if address is not None:
+            _check_reachable(address)  # ray.init waits minutes on an address nobody serves
         if self._owns_ray:
             try:
                 if address is None:
