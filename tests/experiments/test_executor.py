@@ -100,11 +100,8 @@ def test_twin_trials_are_the_same_on_every_engine(skill, ray_local, dask_address
 
     reference = rows("process", 1)
     assert [r["seed"] for r in reference] == seeds
-    for engine, workers, address in (
-        ("process", 2, None),
-        ("ray", 2, None),
-        ("dask", 2, dask_address),
-    ):
+    # (Process pools of twin trials: tests/experiments/test_generalization.py.)
+    for engine, workers, address in (("ray", 2, None), ("dask", 2, dask_address)):
         other = rows(engine, workers, address)
         # Outcomes, holes and messages the same; figures computed in other processes equal
         # to a nanometre (1e-6 mm) and a micro-degree.

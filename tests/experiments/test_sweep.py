@@ -34,7 +34,7 @@ def _interrupted(skill, detector, item):
 
 def _cheap(skill, detector, item):
     """A stand-in trial (no twin) for what does not need one."""
-    index, point, seed = item
+    index, _, seed = item
     calls.append((index, seed))
     return {
         "point": index,
@@ -48,9 +48,7 @@ def _cheap(skill, detector, item):
 
 def test_a_grid_crosses_the_values_in_order():
     spec = SweepSpec(
-        dict(
-            [parse_param("calibration_error_mm=0,1.5"), parse_param("clearance_mm=0.1, 0.3,0.5")]
-        ),
+        dict([parse_param("calibration_error_mm=0,1.5"), parse_param("clearance_mm=0.1, 0.3,0.5")]),
         trials=3,
     )
     points = spec.points()
@@ -71,7 +69,8 @@ def test_a_random_search_draws_within_its_ranges_reproducibly(tmp_path):
     spec = load_spec(path)
     assert spec.parameters["placement_yaw_deg"] == Range(5.0, 30.0)
     points = spec.points()
-    assert len(points) == 5 and points == spec.points()  # the same draws every time
+    assert len(points) == 5
+    assert points == spec.points()  # the same draws every time
     assert all(5.0 <= p["placement_yaw_deg"] <= 30.0 for p in points)
     assert {p["detector"] for p in points} <= {"learned", "classical"}
     assert SweepSpec.from_dict(json.loads(json.dumps(spec.to_dict()))) == spec
@@ -109,7 +108,8 @@ def test_a_tiny_sweep_writes_its_table_and_resumes_to_the_same(skill, tmp_path):
         assert (tmp_path / "whole" / name).is_file(), name
     assert (tmp_path / "whole" / "sweep_clearance_mm.png").read_bytes()[:4] == b"\x89PNG"
     written = json.loads((tmp_path / "whole" / "results.json").read_text())
-    assert written == whole and written["format"] == "hrca.sweep"
+    assert written == whole
+    assert written["format"] == "hrca.sweep"
     assert [p["values"] for p in written["points"]] == [
         {"clearance_mm": 0.2},
         {"clearance_mm": 0.5},
@@ -133,7 +133,8 @@ def test_a_tiny_sweep_writes_its_table_and_resumes_to_the_same(skill, tmp_path):
     seen = []
     resumed = run_sweep(skill, spec, tmp_path / "stopped", trial=_counted, progress=seen.append)
     assert calls == [(1, FIRST_SEED), (1, FIRST_SEED + 1)]  # only the second point's trials
-    assert seen[0].resumed == 2 and seen[0].points_done == 1
+    assert seen[0].resumed == 2
+    assert seen[0].points_done == 1
     assert seen[-1].trials_done == seen[-1].trials_total == 4
     # The same trials in one process: the same table, value for value.
     assert resumed == whole
@@ -162,3 +163,23 @@ def test_a_line_cut_short_is_run_again(skill, tmp_path):
     assert results["points"][1]["failures"] == {"not inserted": 1}
     assert "search = " not in (tmp_path / "report.md").read_text()  # varied, not fixed
     assert set(results["fixed"]) == set(PARAMETERS) - {"search"}
+
+
+def test_the_command_lists_and_refuses_parameters(tmp_path):
+    from typer.testing import CliRunner
+
+    from hrca.cli import app
+
+    runner = CliRunner()
+    listed = runner.invoke(app, ["sweep", "--list"])
+    assert listed.exit_code == 0
+    assert all(name in listed.output for name in PARAMETERS)
+    refused = runner.invoke(app, ["sweep", "--param", "nope=1", "--out", str(tmp_path)])
+    assert refused.exit_code == 1
+    assert "no sweep parameter 'nope'" in refused.output
+    engine = runner.invoke(
+        app, ["sweep", "--param", "clearance_mm=0.2", "--engine", "spark", "--out", str(tmp_path)]
+    )
+    assert engine.exit_code == 1
+    assert "engine must be one of" in engine.output
+    assert not (tmp_path / "spec.json").exists()  # refused before anything ran
