@@ -91,9 +91,11 @@ def sweep(
         )
         skill = _skill(skill_path, out)
         start = time.monotonic()
+        last: list = []
         with console.status("starting") as status:
 
             def progress(p) -> None:
+                last[:] = [p]
                 ran = p.trials_done - p.resumed
                 line = (
                     f"points {p.points_done}/{p.points_total}, "
@@ -110,8 +112,10 @@ def sweep(
 
             results = run_sweep(skill, chosen, out, workers, engine, address, progress)
     console.print((out / "report.md").read_text(encoding="utf-8"))
-    done = sum(p["trials"] for p in results["points"])
+    resumed = last[0].resumed if last else 0
+    ran = sum(p["trials"] for p in results["points"]) - resumed
     console.print(
-        f"{done} trials in {_duration(time.monotonic() - start)}. Written to {out}/results.json,"
-        f" report.md, trials.jsonl and sweep_<parameter>.png"
+        f"{ran} trials run in {_duration(time.monotonic() - start)}"
+        + (f" ({resumed} done before)" if resumed else "")
+        + f". Written to {out}/results.json, report.md, trials.jsonl and sweep_<parameter>.png"
     )
