@@ -154,3 +154,16 @@ def test_an_unreachable_ray_cluster_is_named(monkeypatch):
         HrcaError, match=r"could not reach the Ray cluster at 'ray://127\.0\.0\.1:9'"
     ):
         make_executor("ray", 1, "ray://127.0.0.1:9")
+
+
+def test_two_executors_on_one_dask_cluster_keep_their_own_state(dask_address):
+    # Two sweeps sharing a cluster's worker processes: each task runs on its own setup.
+    with (
+        make_executor("dask", 2, dask_address, _setup, (7,)) as a,
+        make_executor("dask", 2, dask_address, _setup, (100,)) as b,
+    ):
+        first = [r[0] for r in a.map(_work, range(4))]
+        second = [r[0] for r in b.map(_work, range(4))]
+        again = [r[0] for r in a.map(_work, range(4))]
+    assert first == again == [i * i + 7 for i in range(4)]
+    assert second == [i * i + 100 for i in range(4)]

@@ -259,22 +259,25 @@ class _Setup:
     initargs: tuple = field(default=())
 
 
-#: Per worker process: the tokens of the setups it has run.
-_done_setups: set[str] = set()
+#: Per worker process: the token of the setup its state is from now.
+_current_setup: list[str] = []
 
 
 def _dask_call(setup: _Setup, fn: Callable[[Any], Any], item: Any) -> Any:
-    """On a Dask worker: the setup once per process (cached by its token), then `fn(item)`."""
-    if setup.token not in _done_setups:
+    """On a Dask worker: the setup where the process's state is not from it yet (its first
+    task; or another client's sweep set the state up since: it is set up again), then
+    `fn(item)`."""
+    if _current_setup != [setup.token]:
         if setup.initializer is not None:
             setup.initializer(*setup.initargs)
-        _done_setups.add(setup.token)
+        _current_setup[:] = [setup.token]
     return fn(item)
 
 
 class _Dask(TrialExecutor):
     """Dask's client executor; the per-worker state set up on first use in each worker
-    process (a worker that joins later sets itself up too)."""
+    process (a worker that joins later sets itself up too). Workers of one thread each: two
+    threads of a process would share its state."""
 
     engine = "dask"
 
