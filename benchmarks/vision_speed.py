@@ -1,14 +1,14 @@
-"""Per-frame latency of the hole detectors on CPU: the light MobileNetV3-FPN Mask R-CNN
-(goal ≤ 150 ms on 2 cores) beside the paper's ResNet-50-FPN, on the same rendered 640 × 480
-frames, at the same torch thread count.
+"""Per-frame latency of the learned hole detector on CPU, today's path (the whole frame, the
+shipped proposal counts) beside the fast path (`make_detector("learned", fast=True)`: the
+region above the table, fewer proposals), on the same fresh rendered frames, interleaved,
+at the same torch thread count; with the recall, precision and mask IoU of each against the
+frames' labels and the 3-D centre error of each against the twin's truth. The paper's
+ResNet-50-FPN (untrained: no weights ship) is timed on the whole frame for scale (--r50).
 
-The light model is the shipped one (its weights do not change its speed much, but its
-detections, and so the mask head's work, do); the R50 is randomly initialised (no weights
-ship), with its score threshold raised so that it returns no more detections than the light
-model would. Timing is `hrca.vision.model.detect`: the whole inference, masks pasted into the
-frame included.
+Latency is the whole detector call (model, masks pasted into the frame, the 3-D fit and the
+joint bar fit); "model" is `hrca.vision.model.detect` alone.
 
-Run:  python benchmarks/vision_speed.py [--threads 2] [--frames 5] [--repeats 3]
+Run:  python benchmarks/vision_speed.py [--threads 2] [--frames 8] [--repeats 2] [--wide]
 """
 
 from __future__ import annotations
@@ -23,60 +23,125 @@ import torch
 from rich.console import Console
 from rich.table import Table
 
-from hrca.vision.model import ModelConfig, build_model, detect, parameter_count, shipped_model
+from hrca.vision.evaluate import match
+from hrca.vision.model import ModelConfig, build_model, detect, parameter_count
+from hrca.vision.pipeline import LearnedHoleDetector, make_detector
 from hrca.vision.synthesis import SynthConfig, frame_seed, render_frame
 
-
-def latencies(model: torch.nn.Module, frames: list[np.ndarray], repeats: int) -> np.ndarray:
-    """Wall time [ms] of `detect` per frame and repeat, after one warm-up call."""
-    detect(model, frames[0], 0.5)
-    times = []
-    for _ in range(repeats):
-        for frame in frames:
-            start = time.perf_counter()
-            detect(model, frame, 0.5)
-            times.append(1000.0 * (time.perf_counter() - start))
-    return np.array(times)
+#: Scenes never used in training (the shipped model's data: docs/vision.md).
+SEED = 9_100_017
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--threads", type=int, default=2)
-    parser.add_argument("--frames", type=int, default=5)
-    parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--skip-r50", action="store_true", help="light model only")
+    parser.add_argument("--frames", type=int, default=8)
+    parser.add_argument("--repeats", type=int, default=2, help="timed calls per frame and path")
+    parser.add_argument("--wide", action="store_true", help="the training variety of scenes")
+    parser.add_argument("--r50", action="store_true", help="also time the untrained R50-FPN")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
-    console = Console()
-    frames = [
-        render_frame(frame_seed(123, k), SynthConfig.nominal()).frame.color
-        for k in range(args.frames)
-    ]
-    light = shipped_model()
-    models = {"light (MobileNetV3-FPN, shipped)": (light.model, light.config)}
-    if not args.skip_r50:
-        torch.manual_seed(0)
-        config = ModelConfig.resnet50()
-        r50 = build_model(config).eval()
-        r50.roi_heads.score_thresh = 0.99
-        models["R50-FPN (paper, untrained)"] = (r50, config)
+    console = Console(width=200)
+    config = SynthConfig() if args.wide else SynthConfig.nominal()
+    samples = [render_frame(frame_seed(SEED, k), config) for k in range(args.frames)]
+    paths: dict[str, LearnedHoleDetector] = {
+        "today (whole frame, 300/100/20 proposals)": make_detector("learned"),
+        "fast (region above the table, 100/30/10)": make_detector("learned", fast=True),
+    }
     console.print(
         f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores visible, "
-        f"torch {torch.__version__}, {args.threads} threads, {args.frames} frames × "
+        f"load {os.getloadavg()[0]:.1f}, torch {torch.__version__}, {args.threads} threads, "
+        f"{args.frames} fresh {'wide' if args.wide else 'nominal'} frames (seed {SEED}) × "
         f"{args.repeats}"
     )
-    table = Table("model", "parameters", "input", "median ms", "p90 ms", "min ms")
-    for name, (model, config) in models.items():
-        ms = latencies(model, frames, args.repeats)
-        table.add_row(
-            name,
-            f"{parameter_count(model) / 1e6:.1f} M",
-            f"min_size {config.min_size}",
-            f"{np.median(ms):.0f}",
-            f"{np.percentile(ms, 90):.0f}",
-            f"{ms.min():.0f}",
-        )
+    for detector in paths.values():  # warm-up
+        detector(samples[0].frame)
+    stats = {name: _Stats() for name in paths}
+    for sample in samples:
+        truth_masks = np.array([i.mask for i in sample.annotation.instances()], dtype=bool)
+        truth_masks = truth_masks.reshape(-1, *sample.frame.color.shape[:2])
+        truth_poses = sample.scene.hole_poses()
+        for _ in range(args.repeats):
+            for name, detector in paths.items():  # interleaved
+                stats[name].time(detector, sample.frame)
+        for name, detector in paths.items():
+            stats[name].score(detector, sample.frame, truth_masks, truth_poses)
+    table = Table(
+        "path", "median ms", "p95 ms", "model median ms", "region px", "recall", "precision",
+        "mean IoU (min)", "3-D error median / max mm", "all 3 holes",
+    )  # fmt: skip
+    for name, s in stats.items():
+        table.add_row(name, *s.row())
     console.print(table)
+    if args.r50:
+        torch.manual_seed(0)
+        r50 = build_model(ModelConfig.resnet50()).eval()
+        r50.roi_heads.score_thresh = 0.99
+        detect(r50, samples[0].frame.color)
+        ms = []
+        for sample in samples[: min(3, len(samples))]:
+            start = time.perf_counter()
+            detect(r50, sample.frame.color, 0.5)
+            ms.append(1000.0 * (time.perf_counter() - start))
+        console.print(
+            f"R50-FPN (paper, untrained, {parameter_count(r50) / 1e6:.1f} M parameters), "
+            f"whole frame: median {np.median(ms):.0f} ms"
+        )
+
+
+class _Stats:
+    """Timings and scores of one path."""
+
+    def __init__(self) -> None:
+        self.ms: list[float] = []
+        self.model_ms: list[float] = []
+        self.areas: list[int] = []
+        self.holes = self.detections = 0
+        self.ious: list[float] = []
+        self.errors: list[float] = []
+        self.complete: list[bool] = []
+
+    def time(self, detector: LearnedHoleDetector, frame) -> None:
+        start = time.perf_counter()
+        detector(frame)
+        self.ms.append(1000.0 * (time.perf_counter() - start))
+        region = detector.region_of(frame)
+        start = time.perf_counter()
+        detect(detector.model, frame.color, detector.score_threshold, region)
+        self.model_ms.append(1000.0 * (time.perf_counter() - start))
+
+    def score(self, detector: LearnedHoleDetector, frame, truth_masks, truth_poses) -> None:
+        region = detector.region_of(frame)
+        h, w = frame.color.shape[:2]
+        u0, v0, u1, v1 = (0, 0, w, h) if region is None else region
+        self.areas.append((u1 - u0) * (v1 - v0))
+        found = detect(detector.model, frame.color, detector.score_threshold, region)
+        predicted = np.array([d.mask for d in found], dtype=bool).reshape(-1, h, w)
+        self.holes += len(truth_masks)
+        self.detections += len(found)
+        self.ious.extend(iou for _, _, iou in match(truth_masks, predicted))
+        holes = detector.detect(frame, region).by_index()
+        for i, hole in holes.items():
+            if hole.T_base_hole is not None and i < len(truth_poses):
+                self.errors.append(
+                    float(np.linalg.norm(hole.T_base_hole.position - truth_poses[i].position))
+                )
+        self.complete.append(len(holes) == len(truth_poses))
+
+    def row(self) -> list[str]:
+        ms, model = np.array(self.ms), np.array(self.model_ms)
+        errors = 1000.0 * np.array(self.errors or [np.nan])
+        return [
+            f"{np.median(ms):.0f}",
+            f"{np.percentile(ms, 95):.0f}",
+            f"{np.median(model):.0f}",
+            f"{np.median(self.areas) / 1000:.0f} k",
+            f"{len(self.ious) / max(self.holes, 1):.3f}",
+            f"{len(self.ious) / max(self.detections, 1):.3f}",
+            f"{np.mean(self.ious):.3f} ({np.min(self.ious):.3f})" if self.ious else "—",
+            f"{np.median(errors):.3f} / {np.max(errors):.3f}",
+            f"{np.mean(self.complete):.0%}",
+        ]
 
 
 if __name__ == "__main__":

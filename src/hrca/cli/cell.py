@@ -426,10 +426,22 @@ def detect(
         typer.Option(callback=checked(live_duration), help="Length of the live run [s], ≤ 600."),
     ] = 5.0,
     detector: Annotated[str, typer.Option(help="learned or classical.")] = "learned",
+    fast: Annotated[
+        bool, typer.Option(help="Learned: the model sees only the region above the table.")
+    ] = False,
+    track: Annotated[
+        bool,
+        typer.Option(
+            help="With --live: detect every --every frames, track in between, and compare "
+            "each tracked frame with a fresh detection."
+        ),
+    ] = False,
+    every: Annotated[int, typer.Option(min=1, help="Frames between detections (--track).")] = 10,
     out: Annotated[Path, typer.Option(help="Folder for the overlay image.")] = Path("out/detect"),
 ) -> None:
     """Hole poses in a camera frame (with an overlay image), or tracked at the detector's
-    rate while the bar is carried about (--live)."""
+    rate while the bar is carried about (--live; --track: detected every few frames and
+    tracked in between)."""
     from PIL import Image
 
     from hrca.experiments.tracking import detect_frame, track_handover
@@ -438,17 +450,23 @@ def detect(
     from hrca.sim.cell import SimCell
     from hrca.vision.overlay import draw_detections
     from hrca.vision.pipeline import make_detector
+    from hrca.vision.tracking import HoleTracker, TrackerSettings
 
     with clean_errors():
         if backend != "sim":
             raise HrcaError(f"backend {backend!r} is not available for detect; use 'sim'")
-        find_holes = make_detector(detector)
+        if track and not live:
+            raise HrcaError("--track follows the bar while it is carried: only with --live")
+        find_holes = make_detector(detector, fast=fast)
+        tracker = HoleTracker(find_holes, settings=TrackerSettings(redetect_every=every))
         cell = SimCell.from_seed(seed)
         out.mkdir(parents=True, exist_ok=True)
         with SimRGBDCamera(cell, stream(seed, Stream.CAMERA_NOISE)) as camera:
             if live:
                 with console.status("tracking while the bar is carried"):
-                    result = track_handover(cell, camera, find_holes, duration)
+                    result = track_handover(
+                        cell, camera, find_holes, duration, tracker if track else None, track
+                    )
                 shot = result.last
             else:
                 shot = detect_frame(cell, camera, find_holes)
@@ -475,6 +493,17 @@ def detect(
             f"{1000 * result.worst_error:.3f} mm; all holes found in "
             f"{100 * result.all_found:.0f} % of the frames"
         )
+        if result.tracking is not None:
+            t = result.tracking
+            console.print(
+                f"{t.keyframes} detections ({t.detect_ms_median:.0f} ms median), {t.tracked} "
+                f"tracked frames ({t.update_ms_median:.1f} ms median, p95 "
+                f"{t.update_ms_p95:.1f} ms: {t.update_rate:.0f} Hz), lost {t.lost} times; "
+                f"{t.processing_rate:.1f} frames/s of processing (rendering excluded). Tracked "
+                f"against a fresh detection: median {1000 * t.vs_fresh_median:.3f} mm, worst "
+                f"{1000 * t.vs_fresh_max:.3f} mm; against the twin: median "
+                f"{1000 * t.vs_truth_median:.3f} mm, worst {1000 * t.vs_truth_max:.3f} mm"
+            )
     else:
         console.print(f"Detection took {1000 * shot.latency:.0f} ms")
     console.print(f"Overlay: {out / 'overlay.png'}")

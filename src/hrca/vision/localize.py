@@ -128,8 +128,9 @@ def _rim_pixels(mask: NDArray) -> NDArray:
     return np.concatenate((horizontal, vertical)).astype(np.float64)
 
 
-def _frame(centre: NDArray, axis: NDArray, along: NDArray) -> Pose:
-    """A pose at centre with z = axis and x = `along` made orthogonal to it."""
+def hole_frame(centre: NDArray, axis: NDArray, along: NDArray) -> Pose:
+    """A pose at `centre` (3,) with z = `axis` (3,, unit) and x = `along` (3,) made orthogonal
+    to it (any perpendicular where `along` is parallel to the axis)."""
     x = along - (along @ axis) * axis
     if np.linalg.norm(x) < 1e-6:  # along ∥ axis: any perpendicular
         x = np.cross(axis, [1.0, 0.0, 0.0] if abs(axis[0]) < 0.9 else [0.0, 1.0, 0.0])
@@ -249,7 +250,7 @@ def _localize(
     confidence = plane.fraction * np.exp(
         -0.5 * (rms / pixel_size / settings.residual_scale_px) ** 2
     )
-    T_camera_hole = _frame(centre_camera, plane.normal, np.array([1.0, 0.0, 0.0]))
+    T_camera_hole = hole_frame(centre_camera, plane.normal, np.array([1.0, 0.0, 0.0]))
     return HoleEstimate(
         T_camera_hole=T_camera_hole,
         T_base_hole=None if T_base_camera is None else T_base_camera @ T_camera_hole,
@@ -375,7 +376,7 @@ def number_holes(
     holes = []
     for index, k in zip(indices, order, strict=True):
         hole = kept[k]
-        frame = _frame(pose(hole).position, axes[k], direction)
+        frame = hole_frame(pose(hole).position, axes[k], direction)
         if in_base and hole.T_base_hole is not None and hole.T_camera_hole is not None:
             T_camera_base = hole.T_camera_hole @ hole.T_base_hole.inverse()
             holes.append(

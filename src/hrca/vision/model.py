@@ -35,6 +35,7 @@ from torchvision.models.detection import MaskRCNN
 from torchvision.models.detection.anchor_utils import AnchorGenerator
 from torchvision.models.detection.backbone_utils import BackboneWithFPN
 from torchvision.models.detection.faster_rcnn import FastRCNNPredictor, TwoMLPHead
+from torchvision.models.detection.image_list import ImageList
 from torchvision.models.detection.mask_rcnn import MaskRCNNHeads, MaskRCNNPredictor
 from torchvision.ops import FeaturePyramidNetwork, MultiScaleRoIAlign
 from torchvision.ops.feature_pyramid_network import LastLevelMaxPool
@@ -43,6 +44,7 @@ from hrca.errors import FileFormatError, InvalidInputError
 from hrca.files import atomic_write, write_error
 from hrca.jsonfile import read_json, write_json
 from hrca.validation import float_in, positive_float, positive_int
+from hrca.vision.roi import Region
 
 log = logging.getLogger(__name__)
 
@@ -466,39 +468,134 @@ class Detection(NamedTuple):
     box: NDArray
 
 
-def detect(model: MaskRCNN, image: NDArray, score_threshold: float = 0.5) -> list[Detection]:
+def check_region(region: object, height: int, width: int) -> Region:
+    """`region` as a `Region` of whole pixels inside an (height, width) image, non-empty;
+    InvalidInputError otherwise."""
+    try:
+        values = tuple(region)  # type: ignore[arg-type]
+        ok = len(values) == 4 and all(
+            isinstance(x, int | np.integer) and not isinstance(x, bool) for x in values
+        )
+    except TypeError:
+        ok = False
+    if ok:
+        u0, v0, u1, v1 = (int(x) for x in values)
+        if 0 <= u0 < u1 <= width and 0 <= v0 < v1 <= height:
+            return u0, v0, u1, v1
+    raise InvalidInputError(
+        f"a region must be 4 integers (u0, v0, u1, v1) [px] with 0 ≤ u0 < u1 ≤ {width} and "
+        f"0 ≤ v0 < v1 ≤ {height}, got {region!r}"
+    )
+
+
+def detect(
+    model: MaskRCNN,
+    image: NDArray,
+    score_threshold: float = 0.5,
+    region: Region | None = None,
+) -> list[Detection]:
     """Hole openings in an RGB frame (H, W, 3) uint8, best first, scored ≥ `score_threshold`
     (the model is put in eval mode; runs on the model's device).
 
     The mask head's M × M probabilities are pasted into the frame with sub-pixel boxes
     (`paste_masks`), not torchvision's whole-pixel paste, which shifts the mask of a 12 px
     hole by up to half a pixel.
+
+    With a `region` (u0, v0, u1, v1) [px], only that crop is seen: at the scale the model's
+    transform gives the whole frame (1 for a 640 × 480 frame and the light model), padded to
+    a multiple of 32 like any input; boxes and masks come back in frame pixels (a shift by
+    (u0, v0), `paste_masks` into the whole frame: exact). Holes outside the region, or cut by
+    its edge, are not found.
     """
     image = np.asarray(image)
     if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
         raise InvalidInputError(
             f"image must be (H, W, 3) uint8 RGB, got {image.shape} {image.dtype}"
         )
+    height, width = image.shape[:2]
+    if region is not None:
+        region = check_region(region, height, width)
     model.eval()
     device = next(model.parameters()).device
-    height, width = image.shape[:2]
-    tensor = torch.from_numpy(np.ascontiguousarray(image)).permute(2, 0, 1)
     with torch.inference_mode():
-        images, _ = model.transform([tensor.to(device).float().div_(255.0)])
+        if region is None:
+            tensor = torch.from_numpy(np.ascontiguousarray(image)).permute(2, 0, 1)
+            images, _ = model.transform([tensor.to(device).float().div_(255.0)])
+            offset = torch.zeros(4, device=device)
+            sx = width / images.image_sizes[0][1]
+            sy = height / images.image_sizes[0][0]
+        else:
+            images, scale = _region_input(model, image, region, device)
+            u0, v0 = region[0], region[1]
+            offset = torch.tensor([u0, v0, u0, v0], dtype=torch.float32, device=device)
+            sx = sy = 1.0 / scale
         features = model.backbone(images.tensors)
         proposals, _ = model.rpn(images, features)
         found = model.roi_heads(features, proposals, images.image_sizes)[0][0]
         keep = found["scores"] >= score_threshold
-        scale = torch.tensor(
-            [width / images.image_sizes[0][1], height / images.image_sizes[0][0]] * 2,
-            device=device,
-        )
-        boxes = found["boxes"][keep] * scale
+        scale = torch.tensor([sx, sy] * 2, device=device)
+        boxes = found["boxes"][keep] * scale + offset
         probabilities = paste_masks(found["masks"][keep, 0], boxes, height, width)
     masks = (probabilities > 0.5).cpu().numpy()
     scores = found["scores"][keep].cpu().numpy()
     boxes = boxes.cpu().numpy()
     return [Detection(m, float(s), b) for m, s, b in zip(masks, scores, boxes, strict=True)]
+
+
+def frame_scale(model: MaskRCNN, height: int, width: int) -> float:
+    """The factor by which the model's transform resizes an (height, width) image at test
+    time (torchvision's rule: the shorter side to min_size unless the longer then exceeds
+    max_size)."""
+    transform = model.transform
+    low, high = float(min(height, width)), float(max(height, width))
+    return min(float(transform.min_size[-1]) / low, float(transform.max_size) / high)
+
+
+def _region_input(
+    model: MaskRCNN, image: NDArray, region: Region, device: torch.device
+) -> tuple[ImageList, float]:
+    """The model's input for the crop `region` of `image` (normalised, at the whole frame's
+    scale, padded to the transform's multiple), and that scale."""
+    height, width = image.shape[:2]
+    u0, v0, u1, v1 = region
+    crop = torch.from_numpy(np.ascontiguousarray(image[v0:v1, u0:u1])).permute(2, 0, 1)
+    tensor = model.transform.normalize(crop.to(device).float().div_(255.0))
+    scale = frame_scale(model, height, width)
+    if abs(scale - 1.0) > 1e-9:
+        tensor = torch.nn.functional.interpolate(
+            tensor[None],
+            scale_factor=scale,
+            mode="bilinear",
+            recompute_scale_factor=True,
+            align_corners=False,
+        )[0]
+    size = (int(tensor.shape[-2]), int(tensor.shape[-1]))
+    batch = model.transform.batch_images([tensor], model.transform.size_divisible)
+    return ImageList(batch, [size]), scale
+
+
+def limit_proposals(
+    model: MaskRCNN,
+    pre_nms: int = 100,
+    post_nms: int = 30,
+    detections: int = 10,
+    min_score: float | None = None,
+) -> MaskRCNN:
+    """Set the test-time proposal counts of `model` in place (and return it): `pre_nms`
+    RPN proposals per feature level before NMS, `post_nms` after it (the RoIs the box head
+    sees), at most `detections` detections (the bar has 3 holes), and, where given, the
+    score below which the model drops a detection before its mask head runs (the caller's
+    threshold: the same detections above it, as box NMS never lets a weaker box remove a
+    stronger one). The light model ships with 300, 100, 20 and 0.05."""
+    positive_int("pre_nms", pre_nms)
+    positive_int("post_nms", post_nms)
+    positive_int("detections", detections)
+    if min_score is not None:
+        model.roi_heads.score_thresh = float_in("min_score", min_score, 0.0, 1.0)
+    model.rpn._pre_nms_top_n["testing"] = int(pre_nms)
+    model.rpn._post_nms_top_n["testing"] = int(post_nms)
+    model.roi_heads.detections_per_img = int(detections)
+    return model
 
 
 def paste_masks(
