@@ -4,12 +4,13 @@ import numpy as np
 import pytest
 
 from hrca.errors import InvalidInputError
-from hrca.experiments.tracking import detect_frame, track_handover
+from hrca.experiments.tracking import TrackingResult, detect_frame, track_handover
 from hrca.sim.camera import SimRGBDCamera
 from hrca.sim.carry import hole_poses_now
 from hrca.sim.cell import SimCell
 from hrca.vision.overlay import draw_detections
 from hrca.vision.pipeline import ClassicalHoleDetector
+from hrca.vision.tracking import HoleTracker, TrackerSettings
 
 
 def test_a_frame_gives_the_three_holes_within_a_millimetre():
@@ -56,3 +57,20 @@ def test_the_shortest_duration_still_scores_one_frame():
         result = track_handover(cell, camera, ClassicalHoleDetector(), duration=1e-9)
     assert result.frames == 1
     assert result.last.detections is not None
+
+
+def test_the_hand_over_is_tracked_between_detections_and_compared_with_fresh_ones():
+    cell = SimCell.from_seed(22)
+    tracker = HoleTracker(ClassicalHoleDetector(), settings=TrackerSettings(redetect_every=3))
+    with SimRGBDCamera(cell, np.random.default_rng(22)) as camera:
+        result = track_handover(cell, camera, None, 1.0, tracker, compare=True)
+    run = result.tracking
+    assert run is not None
+    assert run.keyframes >= 1
+    assert run.tracked >= 2
+    assert run.keyframes + run.tracked <= result.frames
+    assert run.vs_fresh_median < 0.5e-3
+    assert run.vs_truth_max < 1e-3
+    assert run.update_ms_median > 0.0
+    assert result.all_found > 0.9
+    assert TrackingResult.__dataclass_fields__["tracking"].default is None

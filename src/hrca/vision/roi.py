@@ -5,9 +5,10 @@ The bar stands on its fixture above the table, so every pixel that sees it sees 
 higher than the table top by the fixture's height. `region_from_depth` deprojects a
 subsampled depth image into the base frame, keeps the pixels at least ``min_height`` above
 the table (``table_height``, base z), drops connected specks of fewer than ``min_pixels``
-(depth noise, flying pixels) and returns the bounding box of the rest with a margin, grown
-to whole multiples of 32 px where the frame allows (the model pads its input to those
-anyway; real pixels beat zero padding). The gripper or the arm in view is above the table
+(depth noise, flying pixels) and returns the bounding box of the rest with a margin, its
+edges moved out to multiples of 32 px (the model's coarsest stride: the crop then sees the
+frame at the same phase as the whole frame does, and the model pads its input to such
+sizes anyway). The gripper or the arm in view is above the table
 too and widens the region: the region is a speed-up, never a filter the holes could miss.
 
 Regions are `Region`: (u0, v0, u1, v1) [px], half-open (`hrca.vision.model.detect` takes
@@ -111,8 +112,8 @@ def region_from_depth(
 
 def region_around(pixels: ArrayLike, margin_px: int, height: int, width: int) -> Region:
     """The region holding `pixels` (N, 2) (u, v) [px] with `margin_px` around them (e.g. the
-    holes found in the last frame, the margin covering the bar's motion since), grown to
-    multiples of 32 px where the frame allows.
+    holes found in the last frame, the margin covering the bar's motion since), its edges
+    on multiples of 32 px.
 
     Raises
     ------
@@ -130,9 +131,8 @@ def region_around(pixels: ArrayLike, margin_px: int, height: int, width: int) ->
 
 
 def grow_region(box: Region, margin_px: int, height: int, width: int) -> Region:
-    """`box` (u0, v0, u1, v1) [px] with `margin_px` on each side, its width and height then
-    rounded up to multiples of `ALIGN` (centred, where the frame allows), clipped to the
-    (height, width) frame."""
+    """`box` (u0, v0, u1, v1) [px] with `margin_px` on each side, clipped to the (height,
+    width) frame, its edges moved out to multiples of `ALIGN` (or the frame's edge)."""
     u0, v0, u1, v1 = box
     u0, v0, u1, v1 = u0 - margin_px, v0 - margin_px, u1 + margin_px, v1 + margin_px
     u0, u1 = _aligned(u0, u1, width)
@@ -141,13 +141,11 @@ def grow_region(box: Region, margin_px: int, height: int, width: int) -> Region:
 
 
 def _aligned(low: int, high: int, size: int) -> tuple[int, int]:
-    """[low, high) clipped to [0, size), its length rounded up to a multiple of ALIGN (or
-    the whole size), grown evenly and shifted to stay inside."""
+    """[low, high) clipped to [0, size) with both ends moved out to multiples of ALIGN (or
+    the frame's edge): a crop that starts on the model's coarsest stride sees the frame at
+    the same phase as the whole frame does, so its features inside are the whole frame's
+    (but near the crop's edges, where the zero padding differs)."""
     low, high = max(low, 0), min(high, size)
     if high <= low:  # wholly outside: the nearest edge
-        low, high = (0, min(ALIGN, size)) if high <= 0 else (max(size - ALIGN, 0), size)
-    length = min(-(-(high - low) // ALIGN) * ALIGN, size)
-    extra = length - (high - low)
-    low -= extra // 2
-    low = min(max(low, 0), size - length)
-    return low, low + length
+        low, high = (0, 1) if high <= 0 else (size - 1, size)
+    return low // ALIGN * ALIGN, min(-(-high // ALIGN) * ALIGN, size)
