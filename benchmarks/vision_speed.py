@@ -6,7 +6,9 @@ frames' labels and the 3-D centre error of each against the twin's truth. The pa
 ResNet-50-FPN (untrained: no weights ship) is timed on the whole frame for scale (--r50).
 
 Latency is the whole detector call (model, masks pasted into the frame, the 3-D fit and the
-joint bar fit); "model" is `hrca.vision.model.detect` alone.
+joint bar fit); "model" is `hrca.vision.model.detect` alone. "CPU ms" is the process's CPU
+time per call (all threads): on a machine shared with others it moves less than the wall
+time, and at --threads 1 it is the single-core latency of a free core.
 
 Run:  python benchmarks/vision_speed.py [--threads 2] [--frames 8] [--repeats 2] [--wide]
 """
@@ -46,7 +48,7 @@ def main() -> None:
     samples = [render_frame(frame_seed(SEED, k), config) for k in range(args.frames)]
     paths: dict[str, LearnedHoleDetector] = {
         "today (whole frame, 300/100/20 proposals)": make_detector("learned"),
-        "fast (region above the table, 100/30/10)": make_detector("learned", fast=True),
+        "fast (region above the table, 100/30/10, BN folded)": make_detector("learned", fast=True),
     }
     console.print(
         f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores visible, "
@@ -67,8 +69,8 @@ def main() -> None:
         for name, detector in paths.items():
             stats[name].score(detector, sample.frame, truth_masks, truth_poses)
     table = Table(
-        "path", "median ms", "p95 ms", "model median ms", "region px", "recall", "precision",
-        "mean IoU (min)", "3-D error median / max mm", "all 3 holes",
+        "path", "median ms", "p95 ms", "CPU ms median", "model median ms", "region px",
+        "recall", "precision", "mean IoU (min)", "3-D error median / max mm", "all 3 holes",
     )  # fmt: skip
     for name, s in stats.items():
         table.add_row(name, *s.row())
@@ -94,6 +96,7 @@ class _Stats:
 
     def __init__(self) -> None:
         self.ms: list[float] = []
+        self.cpu_ms: list[float] = []
         self.model_ms: list[float] = []
         self.areas: list[int] = []
         self.holes = self.detections = 0
@@ -102,9 +105,10 @@ class _Stats:
         self.complete: list[bool] = []
 
     def time(self, detector: LearnedHoleDetector, frame) -> None:
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         detector(frame)
         self.ms.append(1000.0 * (time.perf_counter() - start))
+        self.cpu_ms.append(1000.0 * (time.process_time() - cpu))
         region = detector.region_of(frame)
         start = time.perf_counter()
         detect(detector.model, frame.color, detector.score_threshold, region)
@@ -134,6 +138,7 @@ class _Stats:
         return [
             f"{np.median(ms):.0f}",
             f"{np.percentile(ms, 95):.0f}",
+            f"{np.median(self.cpu_ms):.0f}",
             f"{np.median(model):.0f}",
             f"{np.median(self.areas) / 1000:.0f} k",
             f"{len(self.ious) / max(self.holes, 1):.3f}",

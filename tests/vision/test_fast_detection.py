@@ -9,7 +9,15 @@ from hrca.devices import CameraIntrinsics
 from hrca.errors import InvalidInputError
 from hrca.geometry import Pose
 from hrca.vision.evaluate import match
-from hrca.vision.model import check_region, detect, limit_proposals, paste_masks
+from hrca.vision.model import (
+    ModelConfig,
+    build_model,
+    check_region,
+    detect,
+    fuse_batch_norms,
+    limit_proposals,
+    paste_masks,
+)
 from hrca.vision.pipeline import FAST_PROPOSALS, make_detector
 from hrca.vision.roi import ALIGN, RegionSettings, grow_region, region_around, region_from_depth
 from hrca.vision.synthesis import SynthConfig, frame_seed, render_frame
@@ -129,3 +137,20 @@ def test_the_fast_path_finds_the_holes_todays_path_finds(samples, detectors):
             assert hole.T_base_hole.distance(slow[index].T_base_hole)[0] < 0.3 * MM
             truth = sample.scene.hole_poses()[index]
             assert hole.T_base_hole.distance(truth)[0] < 1 * MM
+
+
+def test_folding_the_batch_norms_keeps_the_function():
+    torch.manual_seed(1)
+    model = build_model(ModelConfig()).eval()
+    for module in model.modules():  # statistics that are not the identity
+        if isinstance(module, torch.nn.BatchNorm2d):
+            module.running_mean.uniform_(-0.2, 0.2)
+            module.running_var.uniform_(0.5, 2.0)
+    x = torch.rand((1, 3, 64, 96))
+    with torch.inference_mode():
+        before = model.backbone(x)
+        assert fuse_batch_norms(model) > 40
+        after = model.backbone(x)
+    assert not any(isinstance(m, torch.nn.BatchNorm2d) for m in model.backbone.modules())
+    for key, value in before.items():
+        np.testing.assert_allclose(after[key].numpy(), value.numpy(), rtol=1e-4, atol=1e-4)

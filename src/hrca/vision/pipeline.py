@@ -114,8 +114,9 @@ def make_detector(
         (`BarPrior()`).
     fast : bool
         The learned detector's fast path: the model sees only the region above the table
-        (`RegionSettings()`) and keeps fewer proposals (`FAST_PROPOSALS`; docs/vision.md,
-        "Speed", has what each gives). The classical detector ignores it.
+        (`RegionSettings()`), keeps fewer proposals (`FAST_PROPOSALS`) and has its batch
+        norms folded into its convolutions (`fuse_batch_norms`; docs/vision.md, "Speed",
+        has what each gives). The classical detector ignores it.
 
     Raises
     ------
@@ -124,12 +125,13 @@ def make_detector(
     """
     prior = CELL_BAR if joint_fit else BarPrior()
     if kind == "learned":
-        from hrca.vision.model import limit_proposals, shipped_model
+        from hrca.vision.model import fuse_batch_norms, limit_proposals, shipped_model
 
         model = shipped_model().model
         if not fast:
             return LearnedHoleDetector(model, prior=prior)
         limit_proposals(model, **FAST_PROPOSALS)
+        fuse_batch_norms(model)
         return LearnedHoleDetector(model, prior=prior, region=RegionSettings())
     if kind == "classical":
         return ClassicalHoleDetector(prior=prior)
