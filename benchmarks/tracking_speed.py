@@ -13,6 +13,11 @@ from __future__ import annotations
 
 import argparse
 import os
+
+#: OpenMP threads that sleep when idle instead of spinning: on cores shared with other
+#: processes a spinning thread waits for a core that is busy (docs/vision.md, "Speed").
+#: Set before torch loads; OMP_WAIT_POLICY=ACTIVE in the environment keeps the spin.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 import time
 
 import numpy as np
@@ -45,7 +50,8 @@ def main() -> None:
         f"tracker (fast detector every {args.every} frames)": (fast, tracker),
     }
     console.print(
-        f"{os.cpu_count()} cores visible, load {os.getloadavg()[0]:.1f}, {args.threads} "
+        f"{os.cpu_count()} cores visible, load {os.getloadavg()[0]:.1f}, OMP_WAIT_POLICY "
+        f"{os.environ['OMP_WAIT_POLICY']}, {args.threads} "
         f"threads, {args.duration:g} s per run, scene seed {args.seed}"
     )
     table = Table(

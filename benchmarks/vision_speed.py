@@ -1,7 +1,7 @@
 """Per-frame latency of the learned hole detector on CPU, today's path (the whole frame, the
 shipped proposal counts) beside the fast path (`make_detector("learned", fast=True)`: the
-region above the table, fewer proposals), on the same fresh rendered frames, interleaved,
-at the same torch thread count; with the recall, precision and mask IoU of each against the
+region above the table, fewer proposals, batch norms folded), on the same fresh rendered
+frames, interleaved, at the same torch thread count; with the recall, precision and mask IoU of each against the
 frames' labels and the 3-D centre error of each against the twin's truth. The paper's
 ResNet-50-FPN (untrained: no weights ship) is timed on the whole frame for scale (--r50).
 
@@ -17,6 +17,11 @@ from __future__ import annotations
 
 import argparse
 import os
+
+#: OpenMP threads that sleep when idle instead of spinning: on cores shared with other
+#: processes a spinning thread waits for a core that is busy (docs/vision.md, "Speed").
+#: Set before torch loads; OMP_WAIT_POLICY=ACTIVE in the environment keeps the spin.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 import platform
 import time
 
@@ -52,7 +57,8 @@ def main() -> None:
     }
     console.print(
         f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores visible, "
-        f"load {os.getloadavg()[0]:.1f}, torch {torch.__version__}, {args.threads} threads, "
+        f"load {os.getloadavg()[0]:.1f}, OMP_WAIT_POLICY {os.environ['OMP_WAIT_POLICY']}, "
+        f"torch {torch.__version__}, {args.threads} threads, "
         f"{args.frames} fresh {'wide' if args.wide else 'nominal'} frames (seed {SEED}) × "
         f"{args.repeats}"
     )
