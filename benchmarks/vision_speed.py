@@ -1,8 +1,9 @@
 """Per-frame latency of the learned hole detector on CPU, today's path (the whole frame, the
 shipped proposal counts) beside the fast path (`make_detector("learned", fast=True)`: the
 region above the table, fewer proposals, batch norms folded), on the same fresh rendered
-frames, interleaved, at the same torch thread count; with the recall, precision and mask IoU of each against the
-frames' labels and the 3-D centre error of each against the twin's truth. The paper's
+frames, interleaved, at the same torch thread count; with the recall, precision and mask
+IoU of each against the frames' labels and the 3-D centre error of each against the twin's
+truth. The paper's
 ResNet-50-FPN (untrained: no weights ship) is timed on the whole frame for scale (--r50).
 
 Latency is the whole detector call (model, masks pasted into the frame, the 3-D fit and the
