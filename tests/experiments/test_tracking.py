@@ -74,3 +74,19 @@ def test_the_hand_over_is_tracked_between_detections_and_compared_with_fresh_one
     assert run.update_ms_median > 0.0
     assert result.all_found > 0.9
     assert TrackingResult.__dataclass_fields__["tracking"].default is None
+
+
+def test_hrca_detect_live_track_prints_the_tracker_and_refuses_track_alone(tmp_path):
+    from typer.testing import CliRunner
+
+    from hrca.cli import app
+
+    runner = CliRunner()
+    command = ["detect", "--seed", "22", "--detector", "classical", "--out", str(tmp_path)]
+    result = runner.invoke(app, [*command, "--live", "--track", "--every", "3", "--duration", "1"])
+    assert result.exit_code == 0, result.output
+    assert "tracked frames" in result.output
+    assert "against a fresh detection" in result.output
+    refused = runner.invoke(app, [*command, "--track"])
+    assert refused.exit_code != 0
+    assert "only with --live" in refused.output
