@@ -179,8 +179,9 @@ class HoleTracker:
         return self.track(frame)
 
     def detect(self, frame: RGBDFrame, reason: str = "asked") -> TrackUpdate:
-        """A fresh detection of `frame`, which becomes the keyframe where it gives a track
-        (`min_holes` numbered holes with poses)."""
+        """A fresh detection of `frame`, which becomes the keyframe where it gives a track:
+        the holes numbered for certain (``HoleDetections.numbered``), `min_holes` of them
+        or more, in a frame with extrinsics."""
         detections = self.detector(frame)
         self._since = 0
         key = self._keyframe(frame, detections)
@@ -240,8 +241,10 @@ class HoleTracker:
         return TrackUpdate(detections, False, True, f"lost: {reason}", matches)
 
     def _keyframe(self, frame: RGBDFrame, detections: HoleDetections) -> _Keyframe | None:
+        if not detections.numbered or frame.T_base_camera is None:
+            return None  # indices not certain, or no base frame: nothing to carry on
         holes = {i: h for i, h in detections.by_index().items() if h.T_camera_hole is not None}
-        if len(holes) < self.settings.min_holes or frame.T_base_camera is None:
+        if len(holes) < self.settings.min_holes:
             return None
         grey = _grey(frame.color)
         k = frame.intrinsics
