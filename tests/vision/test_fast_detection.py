@@ -154,3 +154,12 @@ def test_folding_the_batch_norms_keeps_the_function():
     assert not any(isinstance(m, torch.nn.BatchNorm2d) for m in model.backbone.modules())
     for key, value in before.items():
         np.testing.assert_allclose(after[key].numpy(), value.numpy(), rtol=1e-4, atol=1e-4)
+
+
+def test_without_extrinsics_the_fast_path_sees_the_whole_frame(samples, detectors):
+    from dataclasses import replace
+
+    _, fast = detectors
+    frame = replace(samples[0].frame, T_base_camera=None)
+    assert fast.region_of(frame) is None
+    assert fast.region_of(samples[0].frame) is not None
