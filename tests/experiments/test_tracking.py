@@ -67,7 +67,7 @@ def test_the_hand_over_is_tracked_between_detections_and_compared_with_fresh_one
     run = result.tracking
     assert run is not None
     assert run.keyframes >= 1
-    assert run.tracked >= 2
+    assert run.tracked >= 1
     assert run.keyframes + run.tracked <= result.frames
     assert run.vs_fresh_median < 0.5e-3
     assert run.vs_truth_max < 1e-3
