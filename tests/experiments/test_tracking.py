@@ -4,12 +4,13 @@ import numpy as np
 import pytest
 
 from hrca.errors import InvalidInputError
-from hrca.experiments.tracking import detect_frame, track_handover
+from hrca.experiments.tracking import TrackingResult, detect_frame, track_handover
 from hrca.sim.camera import SimRGBDCamera
 from hrca.sim.carry import hole_poses_now
 from hrca.sim.cell import SimCell
 from hrca.vision.overlay import draw_detections
 from hrca.vision.pipeline import ClassicalHoleDetector
+from hrca.vision.tracking import HoleTracker, TrackerSettings
 
 
 def test_a_frame_gives_the_three_holes_within_a_millimetre():
@@ -56,3 +57,36 @@ def test_the_shortest_duration_still_scores_one_frame():
         result = track_handover(cell, camera, ClassicalHoleDetector(), duration=1e-9)
     assert result.frames == 1
     assert result.last.detections is not None
+
+
+def test_the_hand_over_is_tracked_between_detections_and_compared_with_fresh_ones():
+    cell = SimCell.from_seed(22)
+    tracker = HoleTracker(ClassicalHoleDetector(), settings=TrackerSettings(redetect_every=3))
+    with SimRGBDCamera(cell, np.random.default_rng(22)) as camera:
+        result = track_handover(cell, camera, None, 1.0, tracker, compare=True)
+    run = result.tracking
+    assert run is not None
+    assert run.keyframes >= 1
+    assert run.tracked >= 1
+    assert run.keyframes + run.tracked <= result.frames
+    assert run.vs_fresh_median < 0.5e-3
+    assert run.vs_truth_max < 1e-3
+    assert run.update_ms_median > 0.0
+    assert result.all_found > 0.9
+    assert TrackingResult.__dataclass_fields__["tracking"].default is None
+
+
+def test_hrca_detect_live_track_prints_the_tracker_and_refuses_track_alone(tmp_path):
+    from typer.testing import CliRunner
+
+    from hrca.cli import app
+
+    runner = CliRunner()
+    command = ["detect", "--seed", "22", "--detector", "classical", "--out", str(tmp_path)]
+    result = runner.invoke(app, [*command, "--live", "--track", "--every", "3", "--duration", "1"])
+    assert result.exit_code == 0, result.output
+    assert "tracked frames" in result.output
+    assert "against a fresh detection" in result.output
+    refused = runner.invoke(app, [*command, "--track"])
+    assert refused.exit_code != 0
+    assert "only with --live" in refused.output
