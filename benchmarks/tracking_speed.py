@@ -42,7 +42,7 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     console = Console(width=200)
-    today, fast = make_detector("learned"), make_detector("learned", fast=True)
+    today, fast = make_detector("learned", fast=False), make_detector("learned")
     tracker = HoleTracker(fast, settings=TrackerSettings(redetect_every=args.every))
     runs = {
         "today's detector, every frame": (today, None),

@@ -1,5 +1,5 @@
-"""Per-frame latency of the learned hole detector on CPU, today's path (the whole frame, the
-shipped proposal counts) beside the fast path (`make_detector("learned", fast=True)`: the
+"""Per-frame latency of the learned hole detector on CPU, the whole-frame path (the shipped
+proposal counts) beside the fast path (`make_detector("learned")`, the default: the
 region above the table, fewer proposals, batch norms folded), on the same fresh rendered
 frames, interleaved, at the same torch thread count; with the recall, precision and mask
 IoU of each against the frames' labels and the 3-D centre error of each against the twin's
@@ -53,8 +53,8 @@ def main() -> None:
     config = SynthConfig() if args.wide else SynthConfig.nominal()
     samples = [render_frame(frame_seed(SEED, k), config) for k in range(args.frames)]
     paths: dict[str, LearnedHoleDetector] = {
-        "today (whole frame, 300/100/20 proposals)": make_detector("learned"),
-        "fast (region above the table, 100/30/10, BN folded)": make_detector("learned", fast=True),
+        "whole frame (300/100/20 proposals)": make_detector("learned", fast=False),
+        "fast (region above the table, 100/30/10, BN folded)": make_detector("learned"),
     }
     console.print(
         f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores visible, "

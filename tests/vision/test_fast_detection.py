@@ -34,7 +34,7 @@ def samples():
 
 @pytest.fixture(scope="module")
 def detectors():
-    return make_detector("learned"), make_detector("learned", fast=True)
+    return make_detector("learned", fast=False), make_detector("learned")
 
 
 def test_masks_of_a_crop_map_back_into_the_frame_exactly():

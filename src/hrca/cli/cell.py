@@ -427,8 +427,13 @@ def detect(
     ] = 5.0,
     detector: Annotated[str, typer.Option(help="learned or classical.")] = "learned",
     fast: Annotated[
-        bool, typer.Option(help="Learned: the model sees only the region above the table.")
-    ] = False,
+        bool,
+        typer.Option(
+            "--fast/--whole-frame",
+            help="Learned: the model sees only the region above the table (the default), "
+            "or the whole frame.",
+        ),
+    ] = True,
     track: Annotated[
         bool,
         typer.Option(

@@ -101,7 +101,7 @@ class ClassicalHoleDetector:
 
 
 def make_detector(
-    kind: str, joint_fit: bool = True, fast: bool = False
+    kind: str, joint_fit: bool = True, fast: bool = True
 ) -> LearnedHoleDetector | ClassicalHoleDetector:
     """The detector named `kind` ("learned": the shipped model; "classical").
 
@@ -116,7 +116,9 @@ def make_detector(
         The learned detector's fast path: the model sees only the region above the table
         (`RegionSettings()`), keeps fewer proposals (`FAST_PROPOSALS`) and has its batch
         norms folded into its convolutions (`fuse_batch_norms`; docs/vision.md, "Speed",
-        has what each gives). The classical detector ignores it.
+        has what each gives): the default, at the whole frame's recall and IoU in half the
+        time or less; False: the whole frame as the model was trained. The classical detector
+        ignores it.
 
     Raises
     ------

@@ -128,7 +128,7 @@ class HoleTracker:
     Parameters
     ----------
     detector : Detector
-        Makes the keyframes (e.g. `hrca.vision.pipeline.make_detector("learned", fast=True)`).
+        Makes the keyframes (e.g. `hrca.vision.pipeline.make_detector("learned")`).
     prior : BarPrior
         The bar (default `CELL_BAR`); its hole radius is needed for the joint fit.
     settings : TrackerSettings, optional
