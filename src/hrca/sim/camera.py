@@ -20,14 +20,16 @@ is the *optical* frame (x right, y down, z forward), i.e. the MuJoCo frame turne
 its x axis. Depth is the z coordinate of the seen point in the optical frame (not the length
 of the ray), as a RealSense reports it.
 
-Rendering: one OpenGL context per camera (created by `connect`, or by the first `capture`),
-on the headless backend (EGL, else OSMesa) that `hrca.sim.gl` chose when hrca.sim was
-imported, and two passes per frame: a lit colour pass, whose depth buffer gives the depth,
-and a flat pass with one colour per geom for the segmentation (skipped with
-``segmentation=False``). This is what `mujoco.Renderer` does, with its depth conversion, but
-without its third pass (it renders colour, depth and segmentation separately). On 2 CPU cores
-with llvmpipe a 640 × 480 frame takes ≈ 40 ms with segmentation and noise, ≈ 28 ms without
-either one, and ≈ 15 ms for colour and perfect depth (mujoco.Renderer: ≈ 54 ms for all).
+Rendering: one OpenGL context per camera (created by `connect`, or by the first `capture`;
+kept for the process's next camera when this one closes), on the headless backend (EGL, else
+OSMesa) that `hrca.sim.gl` chose when hrca.sim was imported, and two passes per frame: a lit
+colour pass, whose depth buffer gives the depth, and a flat pass with one colour per geom for
+the segmentation (skipped with ``segmentation=False``). This is what `mujoco.Renderer` does,
+with its depth conversion, but without its third pass (it renders colour, depth and
+segmentation separately). On 2 CPU cores with llvmpipe a 640 × 480 frame takes ≈ 40 ms with
+segmentation and noise, ≈ 28 ms without either one, and ≈ 15 ms for colour and perfect depth
+(mujoco.Renderer: ≈ 54 ms for all).
+
 Sites (the markers of the tool centre point, the sensor frame and the spring target) are not
 drawn: a real camera does not see them.
 """
@@ -36,6 +38,7 @@ from __future__ import annotations
 
 import logging
 import os
+import threading
 import weakref
 
 import mujoco
@@ -103,8 +106,32 @@ def _camera_id(model: mujoco.MjModel, camera: str) -> int:
     return cam
 
 
-def _free_renderer(gl: mujoco.GLContext | None, context: mujoco.MjrContext | None) -> None:
-    """Free MuJoCo's renderer and its OpenGL context.
+#: OpenGL contexts that no camera uses now, by (thread, width, height), kept for this
+#: process's next camera: a new context costs ≈ 0.3 s (≈ 0.1 s of CPU) to its first
+#: MjrContext under llvmpipe, a kept one ≈ 20 ms (the twin makes a camera per run).
+_IDLE_GL: dict[tuple[int, int, int], list[mujoco.GLContext]] = {}
+_IDLE_GL_LOCK = threading.Lock()
+#: At most this many idle contexts are kept per thread and size.
+_MAX_IDLE_GL = 2
+
+
+def _gl_context(width: int, height: int) -> mujoco.GLContext:
+    """An OpenGL context of `width` × `height` px for this thread: a kept one, or new."""
+    key = (threading.get_ident(), width, height)
+    with _IDLE_GL_LOCK:
+        idle = _IDLE_GL.get(key)
+        if idle:
+            return idle.pop()
+    return mujoco.GLContext(width, height)
+
+
+def _free_renderer(
+    gl: mujoco.GLContext | None,
+    context: mujoco.MjrContext | None,
+    size: tuple[int, int] | None = None,
+) -> None:
+    """Free MuJoCo's renderer; keep its OpenGL context for the next camera of this thread
+    (`_gl_context`), or free it too.
 
     Parameters
     ----------
@@ -112,15 +139,28 @@ def _free_renderer(gl: mujoco.GLContext | None, context: mujoco.MjrContext | Non
         The OpenGL context (None: nothing to free).
     context : mujoco.MjrContext or None
         MuJoCo's renderer in it (None: only the OpenGL context is freed).
+    size : (int, int), optional
+        The context's width and height [px]: where given and the renderer was freed, the
+        context is kept (up to _MAX_IDLE_GL per thread and size), else freed.
     """
     if gl is None:
         return
+    keep = False
     try:
         if context is not None:
             gl.make_current()
             context.free()
+            keep = size is not None
     finally:
-        gl.free()
+        if keep:
+            assert size is not None
+            with _IDLE_GL_LOCK:
+                idle = _IDLE_GL.setdefault((threading.get_ident(), *size), [])
+                keep = len(idle) < _MAX_IDLE_GL
+                if keep:
+                    idle.append(gl)
+        if not keep:
+            gl.free()
 
 
 class SimRGBDCamera(RGBDCamera):
@@ -237,7 +277,7 @@ class SimRGBDCamera(RGBDCamera):
         load_triton_first()
         gl = context = None
         try:
-            gl = mujoco.GLContext(w, h)
+            gl = _gl_context(w, h)
             gl.make_current()
             context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150)
         except Exception as error:  # the GL backends raise many kinds of errors
@@ -251,7 +291,7 @@ class SimRGBDCamera(RGBDCamera):
         # Freed by `close` or when the camera is collected; not at interpreter exit, where the
         # GL library may have shut down already (and a __del__ would find the modules gone):
         # the process's end frees it then.
-        self._release = weakref.finalize(self, _free_renderer, gl, context)
+        self._release = weakref.finalize(self, _free_renderer, gl, context, (w, h))
         self._release.atexit = False
         self._gl, self._context = gl, context
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._context)

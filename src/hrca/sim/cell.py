@@ -68,7 +68,11 @@ class SimCell:
         self._bolt_qpos = int(self.model.jnt_qposadr[bolt_joint])
         self._bolt_dof = int(self.model.jnt_dofadr[bolt_joint])
         self._bolt_weight = -self.model.body_mass[self.bolt_body] * self.model.opt.gravity
-        self._bolt_load = np.zeros(self.model.nv)
+        self._no_torque = np.zeros(3)
+        # Views into the state, looked up once (the step loop reads them every physics step).
+        self._bolt_com = self.data.xipos[self.bolt_body]
+        self._qfrc_applied = self.data.qfrc_applied
+        self._eq_active = self.data.eq_active
         self._grip_relpose = self.model.eq_data[self.grip_weld].copy()
         self._listeners: list[Callable[[], None]] = []
         self._push = np.zeros(6)
@@ -127,13 +131,15 @@ class SimCell:
         Positions (poses of bodies and sites) are then those of the new state (mj_step leaves
         them one step behind).
         """
+        model, data, listeners = self.model, self.data, self._listeners
         for _ in range(n):
-            self._apply_push()
+            if self._pushing:
+                self._apply_push()
             self._carry_bolt()
-            mujoco.mj_step(self.model, self.data)
-            for listener in self._listeners:
+            mujoco.mj_step(model, data)
+            for listener in listeners:
                 listener()
-        mujoco.mj_kinematics(self.model, self.data)
+        mujoco.mj_kinematics(model, data)
 
     def advance(self, duration: float) -> None:
         """Advance the physics by `duration` [s] (rounded to whole steps)."""
@@ -189,8 +195,6 @@ class SimCell:
             self.data.xfrc_applied[self.gripper_body] = 0.0
 
     def _apply_push(self) -> None:
-        if not self._pushing:
-            return
         force, torque = self._push[:3], self._push[3:]
         arm = self.data.site_xpos[self.tcp_site] - self.data.xipos[self.gripper_body]
         self.data.xfrc_applied[self.gripper_body, :3] = force
@@ -203,21 +207,19 @@ class SimCell:
         its centre of mass through the gripper's joints (arm joint torques in qfrc_applied).
         The weight itself still reaches the F/T sensor through the weld.
         """
-        load = self._bolt_load
+        load = self._qfrc_applied
         load[:] = 0.0
-        if self.bolt_held:
+        if self._eq_active[self.grip_weld]:
             mujoco.mj_comPos(self.model, self.data)
-            point = self.data.xipos[self.bolt_body]
             mujoco.mj_applyFT(
                 self.model,
                 self.data,
                 self._bolt_weight,
-                np.zeros(3),
-                point,
+                self._no_torque,
+                self._bolt_com,
                 self.gripper_body,
                 load,
             )
-        self.data.qfrc_applied[:] = load
 
     def hole_tool_pose(self, hole: int, height: float = 0.0) -> Pose:
         """Ground truth T_base_tool with the bolt tip `height` [m] above the opening of `hole`.

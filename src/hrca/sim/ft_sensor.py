@@ -10,7 +10,6 @@ push on the tool reads as that push.
 
 from __future__ import annotations
 
-from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -63,15 +62,28 @@ def _quantise(values: np.ndarray, step: float) -> np.ndarray:
     return values if step <= 0.0 else np.round(values / step) * step
 
 
+#: Samples kept for `tare` (the newest last).
+HISTORY = 4096
+#: Physics steps whose exact wrench waits, at most, for the sensor model (`_flush`).
+_PENDING = 256
+
+
 class SimForceTorqueSensor(ForceTorqueSensor):
     """The sensor between the flange and the gripper of a `SimCell`.
+
+    After every physics step that is due a sample it keeps MuJoCo's exact wrench and the
+    time; the model (bias drift, noise, range, quantisation) is applied to the kept samples
+    in blocks, when a reading is asked for (`read`, `tare`) or `_PENDING` samples wait:
+    sample by sample the same arithmetic in the same order, and the same draws of `rng` in
+    the same order (drift, then noise, 6 each per sample), so the readings are those of
+    modelling each sample as it comes.
 
     Parameters
     ----------
     cell : SimCell
         The simulation; the sensor samples after physics steps.
     rng : numpy.random.Generator
-        Source of noise, bias and drift.
+        Source of noise, bias and drift (the sensor's own: it draws in blocks).
     model : ForceTorqueModel, optional
         Sensor parameters.
     """
@@ -82,23 +94,34 @@ class SimForceTorqueSensor(ForceTorqueSensor):
         self.cell = cell
         self.rng = rng
         self.model = model or ForceTorqueModel()
-        self._period = 1.0 / self.model.rate
+        m = self.model
+        self._period = 1.0 / m.rate
         self._bias = np.concatenate(
-            (
-                rng.normal(0.0, self.model.force_offset, 3),
-                rng.normal(0.0, self.model.torque_offset, 3),
-            )
+            (rng.normal(0.0, m.force_offset, 3), rng.normal(0.0, m.torque_offset, 3))
         )
+        self._drift = np.array([m.force_drift] * 3 + [m.torque_drift] * 3)
+        self._sqrt_period = np.sqrt(self._period)
+        self._noise = np.array([m.force_noise] * 3 + [m.torque_noise] * 3)
+        self._limits = np.array([m.force_range] * 3 + [m.torque_range] * 3)
         self._tare = np.zeros(6)
-        self._samples: deque[tuple[float, np.ndarray, bool]] = deque(maxlen=4096)
+        # The modelled samples: a ring of HISTORY, `_count` taken in all.
+        self._times = np.zeros(HISTORY)
+        self._raw = np.zeros((HISTORY, 6))
+        self._saturated = np.zeros(HISTORY, dtype=bool)
+        self._count = 0
+        # The exact wrenches (MuJoCo's sign) still to be modelled, and their times.
+        self._pending_times = np.zeros(_PENDING)
+        self._pending_exact = np.zeros((_PENDING, 6))
+        self._pending = 0
         self._next_sample = cell.time
         self._connected = False
         force_adr = cell.model.sensor("ft_force").adr[0]
         torque_adr = cell.model.sensor("ft_torque").adr[0]
-        self._force = slice(force_adr, force_adr + 3)
-        self._torque = slice(torque_adr, torque_adr + 3)
+        self._index = np.r_[force_adr : force_adr + 3, torque_adr : torque_adr + 3]
+        self._sensordata = cell.data.sensordata
+        self._data = cell.data
         cell.on_step(self._on_step)
-        self._sample()
+        self._sample(cell.time)
 
     @property
     def rate(self) -> float:
@@ -119,26 +142,42 @@ class SimForceTorqueSensor(ForceTorqueSensor):
         self._connected = False
 
     def _on_step(self) -> None:
-        if self.cell.time + 1e-9 >= self._next_sample:
-            self._sample()
+        time = float(self._data.time)
+        if time + 1e-9 >= self._next_sample:
+            self._sample(time)
 
-    def _sample(self) -> None:
+    def _sample(self, time: float) -> None:
+        """Keep the exact wrench of now (simulated `time` [s]) for the model."""
+        if self._pending == _PENDING:
+            self._flush()
+        k = self._pending
+        self._pending_times[k] = time
+        self._pending_exact[k] = self._sensordata[self._index]
+        self._pending = k + 1
+        self._next_sample = max(self._next_sample + self._period, time + 0.5 * self._period)
+
+    def _flush(self) -> None:
+        """Model the waiting samples (drift, noise, range, quantisation)
+        into the ring of samples (the class docstring)."""
+        n = self._pending
+        if n == 0:
+            return
+        self._pending = 0
         m = self.model
-        data = self.cell.data
-        exact = -np.concatenate((data.sensordata[self._force], data.sensordata[self._torque]))
-        drift = np.array([m.force_drift] * 3 + [m.torque_drift] * 3)
-        self._bias += self.rng.normal(0.0, 1.0, 6) * drift * np.sqrt(self._period)
-        noise = np.array([m.force_noise] * 3 + [m.torque_noise] * 3)
-        raw = exact + self._bias + self.rng.normal(0.0, 1.0, 6) * noise
-        limits = np.array([m.force_range] * 3 + [m.torque_range] * 3)
-        saturated = bool(np.any(np.abs(raw) >= limits))
-        raw = np.clip(raw, -limits, limits)
-        raw[:3] = _quantise(raw[:3], m.force_resolution)
-        raw[3:] = _quantise(raw[3:], m.torque_resolution)
-        self._samples.append((self.cell.time, raw, saturated))
-        self._next_sample = max(
-            self._next_sample + self._period, self.cell.time + 0.5 * self._period
-        )
+        draws = self.rng.normal(0.0, 1.0, (n, 12))  # per sample: 6 of drift, then 6 of noise
+        steps = draws[:, :6] * self._drift * self._sqrt_period
+        biases = np.cumsum(np.vstack((self._bias, steps)), axis=0)[1:]
+        self._bias = biases[-1].copy()
+        raw = -self._pending_exact[:n] + biases + draws[:, 6:] * self._noise
+        saturated = np.any(np.abs(raw) >= self._limits, axis=1)
+        raw = np.clip(raw, -self._limits, self._limits)
+        raw[:, :3] = _quantise(raw[:, :3], m.force_resolution)
+        raw[:, 3:] = _quantise(raw[:, 3:], m.torque_resolution)
+        slots = (self._count + np.arange(n)) % HISTORY
+        self._times[slots] = self._pending_times[:n]
+        self._raw[slots] = raw
+        self._saturated[slots] = saturated
+        self._count += n
 
     def read(self) -> Wrench:
         """The latest sample, less the tare bias.
@@ -150,9 +189,12 @@ class SimForceTorqueSensor(ForceTorqueSensor):
         """
         if not self._connected:
             raise DeviceError("the F/T sensor is not connected; call connect() first")
-        time, raw, saturated = self._samples[-1]
-        value = raw - self._tare
-        return Wrench(time, value[:3], value[3:], saturated)
+        self._flush()
+        last = (self._count - 1) % HISTORY
+        value = self._raw[last] - self._tare
+        return Wrench(
+            float(self._times[last]), value[:3], value[3:], bool(self._saturated[last])
+        )
 
     def tare(self, n_samples: int = 50) -> Wrench:
         """Take the mean of the last `n_samples` samples as the new zero.
@@ -165,13 +207,16 @@ class SimForceTorqueSensor(ForceTorqueSensor):
         Raises
         ------
         InvalidInputError
-            If `n_samples` is not between 1 and the number of samples taken so far.
+            If `n_samples` is not between 1 and the number of samples taken so far (at most
+            HISTORY are kept).
         """
-        if not 1 <= n_samples <= len(self._samples):
+        self._flush()
+        kept = min(self._count, HISTORY)
+        if not 1 <= n_samples <= kept:
             raise InvalidInputError(
-                f"tare needs 1 to {len(self._samples)} samples (those taken so far), "
-                f"got {n_samples}"
+                f"tare needs 1 to {kept} samples (those taken so far), got {n_samples}"
             )
-        recent = np.array([raw for _, raw, _ in list(self._samples)[-n_samples:]])
-        self._tare = recent.mean(axis=0)
-        return Wrench(self._samples[-1][0], self._tare[:3].copy(), self._tare[3:].copy())
+        slots = (self._count - n_samples + np.arange(n_samples)) % HISTORY
+        self._tare = self._raw[slots].mean(axis=0)
+        last = (self._count - 1) % HISTORY
+        return Wrench(float(self._times[last]), self._tare[:3].copy(), self._tare[3:].copy())

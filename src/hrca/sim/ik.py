@@ -52,6 +52,7 @@ class InverseKinematics:
         self.tolerance = tolerance
         self.max_iterations = max_iterations
         self._jacobian = np.zeros((6, model.nv))
+        self._last: tuple[tuple, NDArray] | None = None  # (what was solved, its solution)
 
     def forward(self, joints: NDArray) -> Pose:
         """The site's pose (base frame) at joint positions (6,) [rad]."""
@@ -81,8 +82,25 @@ class InverseKinematics:
             If no solution within the joint limits is found (the pose is outside the
             workspace or needs a joint past its limit).
         """
+        start = np.asarray(start, dtype=float)
+        # A robot holding a pose asks for the same solution from it every cycle: the last
+        # call's answer, when it asked the same (the solve is a function of these alone).
+        key = (
+            target.position.tobytes(),
+            target.quaternion.tobytes(),
+            start.tobytes(),
+            self.limits.tobytes(),
+            (self.damping, self.tolerance, self.max_iterations),
+        )
+        if self._last is not None and self._last[0] == key:
+            return self._last[1].copy()
+        q = self._solve(target, start)
+        self._last = (key, q.copy())
+        return q
+
+    def _solve(self, target: Pose, start: NDArray) -> NDArray:
         lower, upper = self.limits.T
-        q = np.minimum(np.maximum(np.asarray(start, dtype=float), lower), upper)
+        q = np.minimum(np.maximum(start, lower), upper)
         goal_position, goal_quaternion = target.position, target.quaternion
         model, data, jacobian = self.model, self.data, self._jacobian
         error, turn, quaternion = np.zeros(6), np.empty(4), np.empty(4)

@@ -300,6 +300,7 @@ class SimulatedWorker:
             return
         if t > p.press_time + p.tighten_time:
             self.cell.push(np.zeros(3))
+            self._assembling_since = None  # done: let go once (until the next HOLD)
             return
         axis = quat_rotate(self.cell.tool_pose().quaternion, [0.0, 0.0, 1.0])  # along the bolt
         force = p.bar_force * min(1.0, t / p.ramp) * axis
