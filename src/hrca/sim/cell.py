@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hrca.devices import Clock
-from hrca.geometry import Pose, cross, quat_rotate
+from hrca.geometry import Pose, quat_rotate
 from hrca.sim.arm import JOINT_NAMES, READY, ToolGeometry
 from hrca.sim.hand_body import HandGeometry
 from hrca.sim.ik import InverseKinematics
@@ -197,8 +197,13 @@ class SimCell:
     def _apply_push(self) -> None:
         force, torque = self._push[:3], self._push[3:]
         arm = self.data.site_xpos[self.tcp_site] - self.data.xipos[self.gripper_body]
-        self.data.xfrc_applied[self.gripper_body, :3] = force
-        self.data.xfrc_applied[self.gripper_body, 3:] = torque + cross(arm, force)
+        a0, a1, a2 = arm.tolist()
+        f0, f1, f2 = force.tolist()
+        t0, t1, t2 = torque.tolist()
+        applied = self.data.xfrc_applied[self.gripper_body]
+        applied[:3] = force
+        # torque + cross(arm, force), in scalars (the same operations; every physics step)
+        applied[3:] = (t0 + (a1 * f2 - a2 * f1), t1 + (a2 * f0 - a0 * f2), t2 + (a0 * f1 - a1 * f0))
 
     def _carry_bolt(self) -> None:
         """While held, the arm's gravity compensation carries the bolt too.

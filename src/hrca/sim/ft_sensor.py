@@ -13,6 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from hrca.devices import ForceTorqueSensor, Wrench
 from hrca.errors import DeviceError, InvalidInputError
@@ -64,26 +65,28 @@ def _quantise(values: np.ndarray, step: float) -> np.ndarray:
 
 #: Samples kept for `tare` (the newest last).
 HISTORY = 4096
-#: Physics steps whose exact wrench waits, at most, for the sensor model (`_flush`).
-_PENDING = 256
+#: Samples whose random draws are made at once (`_draw`).
+_BLOCK = 1024
+#: Ring of the samples kept and those drawn for ahead.
+_RING = HISTORY + _BLOCK
 
 
 class SimForceTorqueSensor(ForceTorqueSensor):
     """The sensor between the flange and the gripper of a `SimCell`.
 
     After every physics step that is due a sample it keeps MuJoCo's exact wrench and the
-    time; the model (bias drift, noise, range, quantisation) is applied to the kept samples
-    in blocks, when a reading is asked for (`read`, `tare`) or `_PENDING` samples wait:
-    sample by sample the same arithmetic in the same order, and the same draws of `rng` in
-    the same order (drift, then noise, 6 each per sample), so the readings are those of
-    modelling each sample as it comes.
+    time; the model is applied when a reading is asked for (`read`, `tare`), to the samples
+    read. The bias's random walk and the noise do not depend on the wrench: they are drawn
+    for `_BLOCK` samples at a time, with the same draws of `rng` in the same order as one
+    sample at a time (per sample 6 of drift, then 6 of noise) and the same arithmetic, so
+    every reading is the one of modelling each sample as it comes.
 
     Parameters
     ----------
     cell : SimCell
         The simulation; the sensor samples after physics steps.
     rng : numpy.random.Generator
-        Source of noise, bias and drift (the sensor's own: it draws in blocks).
+        Source of noise, bias and drift (the sensor's own: it draws ahead).
     model : ForceTorqueModel, optional
         Sensor parameters.
     """
@@ -104,15 +107,14 @@ class SimForceTorqueSensor(ForceTorqueSensor):
         self._noise = np.array([m.force_noise] * 3 + [m.torque_noise] * 3)
         self._limits = np.array([m.force_range] * 3 + [m.torque_range] * 3)
         self._tare = np.zeros(6)
-        # The modelled samples: a ring of HISTORY, `_count` taken in all.
-        self._times = np.zeros(HISTORY)
-        self._raw = np.zeros((HISTORY, 6))
-        self._saturated = np.zeros(HISTORY, dtype=bool)
+        # Sample k (of `_count` taken) in slot k % _RING: its time, the exact wrench with
+        # MuJoCo's sign, and the bias and noise drawn for it (`_drawn` samples so far).
+        self._times = np.zeros(_RING)
+        self._exact = np.zeros((_RING, 6))
+        self._biases = np.zeros((_RING, 6))
+        self._noises = np.zeros((_RING, 6))
         self._count = 0
-        # The exact wrenches (MuJoCo's sign) still to be modelled, and their times.
-        self._pending_times = np.zeros(_PENDING)
-        self._pending_exact = np.zeros((_PENDING, 6))
-        self._pending = 0
+        self._drawn = 0
         self._next_sample = cell.time
         self._connected = False
         force_adr = cell.model.sensor("ft_force").adr[0]
@@ -147,37 +149,37 @@ class SimForceTorqueSensor(ForceTorqueSensor):
             self._sample(time)
 
     def _sample(self, time: float) -> None:
-        """Keep the exact wrench of now (simulated `time` [s]) for the model."""
-        if self._pending == _PENDING:
-            self._flush()
-        k = self._pending
-        self._pending_times[k] = time
-        self._pending_exact[k] = self._sensordata[self._index]
-        self._pending = k + 1
+        """Keep the exact wrench of now (simulated `time` [s])."""
+        if self._count == self._drawn:
+            self._draw()
+        slot = self._count % _RING
+        self._times[slot] = time
+        self._exact[slot] = self._sensordata[self._index]
+        self._count += 1
         self._next_sample = max(self._next_sample + self._period, time + 0.5 * self._period)
 
-    def _flush(self) -> None:
-        """Model the waiting samples (drift, noise, range, quantisation)
-        into the ring of samples (the class docstring)."""
-        n = self._pending
-        if n == 0:
-            return
-        self._pending = 0
-        m = self.model
-        draws = self.rng.normal(0.0, 1.0, (n, 12))  # per sample: 6 of drift, then 6 of noise
+    def _draw(self) -> None:
+        """The bias (its random walk on from the last) and the noise of the next _BLOCK
+        samples."""
+        draws = self.rng.normal(0.0, 1.0, (_BLOCK, 12))  # per sample: 6 of drift, 6 of noise
         steps = draws[:, :6] * self._drift * self._sqrt_period
         biases = np.cumsum(np.vstack((self._bias, steps)), axis=0)[1:]
         self._bias = biases[-1].copy()
-        raw = -self._pending_exact[:n] + biases + draws[:, 6:] * self._noise
+        slots = (self._drawn + np.arange(_BLOCK)) % _RING
+        self._biases[slots] = biases
+        self._noises[slots] = draws[:, 6:] * self._noise
+        self._drawn += _BLOCK
+
+    def _model(self, slots: NDArray | slice) -> tuple[NDArray, NDArray]:
+        """The readings (k, 6) of the samples in `slots` (exact + bias + noise, clipped to
+        the range and quantised) and whether each was saturated (k,)."""
+        m = self.model
+        raw = -self._exact[slots] + self._biases[slots] + self._noises[slots]
         saturated = np.any(np.abs(raw) >= self._limits, axis=1)
         raw = np.clip(raw, -self._limits, self._limits)
         raw[:, :3] = _quantise(raw[:, :3], m.force_resolution)
         raw[:, 3:] = _quantise(raw[:, 3:], m.torque_resolution)
-        slots = (self._count + np.arange(n)) % HISTORY
-        self._times[slots] = self._pending_times[:n]
-        self._raw[slots] = raw
-        self._saturated[slots] = saturated
-        self._count += n
+        return raw, saturated
 
     def read(self) -> Wrench:
         """The latest sample, less the tare bias.
@@ -189,12 +191,10 @@ class SimForceTorqueSensor(ForceTorqueSensor):
         """
         if not self._connected:
             raise DeviceError("the F/T sensor is not connected; call connect() first")
-        self._flush()
-        last = (self._count - 1) % HISTORY
-        value = self._raw[last] - self._tare
-        return Wrench(
-            float(self._times[last]), value[:3], value[3:], bool(self._saturated[last])
-        )
+        last = (self._count - 1) % _RING
+        raw, saturated = self._model(slice(last, last + 1))
+        value = raw[0] - self._tare
+        return Wrench(float(self._times[last]), value[:3], value[3:], bool(saturated[0]))
 
     def tare(self, n_samples: int = 50) -> Wrench:
         """Take the mean of the last `n_samples` samples as the new zero.
@@ -210,13 +210,12 @@ class SimForceTorqueSensor(ForceTorqueSensor):
             If `n_samples` is not between 1 and the number of samples taken so far (at most
             HISTORY are kept).
         """
-        self._flush()
         kept = min(self._count, HISTORY)
         if not 1 <= n_samples <= kept:
             raise InvalidInputError(
                 f"tare needs 1 to {kept} samples (those taken so far), got {n_samples}"
             )
-        slots = (self._count - n_samples + np.arange(n_samples)) % HISTORY
-        self._tare = self._raw[slots].mean(axis=0)
-        last = (self._count - 1) % HISTORY
+        slots = (self._count - n_samples + np.arange(n_samples)) % _RING
+        self._tare = self._model(slots)[0].mean(axis=0)
+        last = (self._count - 1) % _RING
         return Wrench(float(self._times[last]), self._tare[:3].copy(), self._tare[3:].copy())

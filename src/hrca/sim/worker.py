@@ -23,7 +23,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from hrca.errors import InvalidInputError
-from hrca.geometry import Pose, quat_rotate
+from hrca.geometry import Pose
 from hrca.sim.cell import SimCell
 from hrca.sim.hand_body import HandPath, SimHand, pointing_pose
 from hrca.sim.pedal import SimStepSignal
@@ -302,7 +302,22 @@ class SimulatedWorker:
             self.cell.push(np.zeros(3))
             self._assembling_since = None  # done: let go once (until the next HOLD)
             return
-        axis = quat_rotate(self.cell.tool_pose().quaternion, [0.0, 0.0, 1.0])  # along the bolt
+        axis = _z_axis(self.cell.tool_pose().quaternion)  # along the bolt
         force = p.bar_force * min(1.0, t / p.ramp) * axis
         twist = p.nut_torque * min(1.0, max(0.0, t - p.press_time) / p.ramp)
         self.cell.push(force, twist * axis if t > p.press_time else np.zeros(3))
+
+
+def _z_axis(q: np.ndarray) -> np.ndarray:
+    """The z axis (3,) of the frame turned by the unit quaternion `q` (w, x, y, z):
+    `quat_rotate(q, [0, 0, 1])` in scalars, its operations in its order (the same values;
+    the worker needs it every physics step of the hold)."""
+    w, x, y, z = (float(c) for c in q)
+    t0, t1, t2 = 2.0 * (y * 1.0 - z * 0.0), 2.0 * (z * 0.0 - x * 1.0), 2.0 * (x * 0.0 - y * 0.0)
+    return np.array(
+        (
+            0.0 + w * t0 + (y * t2 - z * t1),
+            0.0 + w * t1 + (z * t0 - x * t2),
+            1.0 + w * t2 + (x * t1 - y * t0),
+        )
+    )
