@@ -190,7 +190,7 @@ class SimCell:
         """
         self._push[:3] = finite_array("force", force, (3,))
         self._push[3:] = 0.0 if torque is None else finite_array("torque", torque, (3,))
-        self._pushing = bool(np.any(self._push))
+        self._pushing = any(self._push.tolist())
         if not self._pushing:
             self.data.xfrc_applied[self.gripper_body] = 0.0
 

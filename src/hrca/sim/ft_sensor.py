@@ -119,7 +119,11 @@ class SimForceTorqueSensor(ForceTorqueSensor):
         self._connected = False
         force_adr = cell.model.sensor("ft_force").adr[0]
         torque_adr = cell.model.sensor("ft_torque").adr[0]
-        self._index = np.r_[force_adr : force_adr + 3, torque_adr : torque_adr + 3]
+        self._index: slice | NDArray = (
+            slice(force_adr, force_adr + 6)  # MuJoCo puts them one after the other
+            if torque_adr == force_adr + 3
+            else np.r_[force_adr : force_adr + 3, torque_adr : torque_adr + 3]
+        )
         self._sensordata = cell.data.sensordata
         self._data = cell.data
         cell.on_step(self._on_step)

@@ -3,6 +3,8 @@ stiff joint servos (position mode), or through a Cartesian spring (stiffness mod
 
 from __future__ import annotations
 
+import math
+
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
@@ -100,9 +102,10 @@ class SimRobot(Robot):
         """
         if not isinstance(T_base_tool, Pose):
             raise InvalidInputError(f"command needs a Pose, got {type(T_base_tool).__name__}")
-        distance = float(np.linalg.norm(T_base_tool.position - self._commanded.position))
+        offset = T_base_tool.position - self._commanded.position
+        distance = math.sqrt(offset.dot(offset))  # as np.linalg.norm, without its overhead
         turn = _body_rotation(T_base_tool.quaternion, self._commanded.quaternion)
-        angle = float(np.linalg.norm(turn))
+        angle = math.sqrt(turn.dot(turn))
         if distance > self.max_step[0] or angle > self.max_step[1]:
             self._wait_cycle()
             raise UnreachablePoseError(
