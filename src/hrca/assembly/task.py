@@ -605,9 +605,10 @@ class AssemblyTask:
         held = robot.hold().tool
         farthest = 0.0
 
-        def watch() -> None:
+        def watch() -> None:  # every cycle: the distance alone (as Pose.distance has it)
             nonlocal farthest
-            farthest = max(farthest, held.distance(robot.state().tool)[0])
+            moved = float(np.linalg.norm(held.position - robot.state().tool.position))
+            farthest = max(farthest, moved)
 
         self._wait_for_pedal("the second bar and the nut", held, watch)
         outcome.hold_displacement = farthest

@@ -8,6 +8,7 @@ drives simulated time: every `Robot.command` runs the physics for one control pe
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import mujoco
@@ -147,7 +148,7 @@ class SimCell:
 
     def advance_to(self, time: float) -> None:
         """Advance the physics until the simulated time reaches `time` [s]."""
-        self.step(max(0, int(np.ceil((time - self.time) / self.timestep - 1e-6))))
+        self.step(max(0, math.ceil((time - self.time) / self.timestep - 1e-6)))
 
     def tool_pose(self) -> Pose:
         """T_base_tool: the TCP of the gripper, z along the bolt out of the tool.
@@ -188,8 +189,8 @@ class SimCell:
         torque : numpy.ndarray, (3,), optional
             Torque, base frame [N·m] (default: none).
         """
-        self._push[:3] = finite_array("force", force, (3,))
-        self._push[3:] = 0.0 if torque is None else finite_array("torque", torque, (3,))
+        self._push[:3] = _vector("force", force)
+        self._push[3:] = 0.0 if torque is None else _vector("torque", torque)
         self._pushing = any(self._push.tolist())
         if not self._pushing:
             self.data.xfrc_applied[self.gripper_body] = 0.0
@@ -245,6 +246,19 @@ class SimCell:
     def sensor_to_base(self, vector: NDArray) -> NDArray:
         """A vector (3,) in the sensor frame, in the base frame."""
         return quat_rotate(self.T_base_sensor().quaternion, vector)
+
+
+def _vector(name: str, value: NDArray) -> NDArray:
+    """`finite_array(name, value, (3,))`, sooner for a finite float (3,) array (a push is
+    set every physics step while a worker pushes)."""
+    if (
+        type(value) is np.ndarray
+        and value.shape == (3,)
+        and value.dtype == np.float64
+        and all(map(math.isfinite, value.tolist()))
+    ):
+        return value
+    return finite_array(name, value, (3,))
 
 
 class SimClock(Clock):
