@@ -36,6 +36,8 @@ drawn: a real camera does not see them.
 
 from __future__ import annotations
 
+import atexit
+import contextlib
 import logging
 import os
 import threading
@@ -115,6 +117,18 @@ _IDLE_GL_LOCK = threading.Lock()
 _MAX_IDLE_GL = 2
 
 
+def _free_idle_gl() -> None:
+    """Free the kept contexts (at exit: registered with the first one kept, so that it runs
+    before the GL backend's own exit handlers, which were registered with the first context;
+    left to the process's end, PyOpenGL's teardown of their buffers prints to stdout)."""
+    with _IDLE_GL_LOCK:
+        idle = [gl for contexts in _IDLE_GL.values() for gl in contexts]
+        _IDLE_GL.clear()
+    for gl in idle:
+        with contextlib.suppress(Exception):  # the GL library may be shutting down
+            gl.free()
+
+
 def _gl_context(width: int, height: int) -> mujoco.GLContext:
     """An OpenGL context of `width` × `height` px for this thread: a kept one, or new."""
     key = (threading.get_ident(), width, height)
@@ -155,6 +169,9 @@ def _free_renderer(
         if keep:
             assert size is not None
             with _IDLE_GL_LOCK:
+                if not _IDLE_GL:
+                    atexit.unregister(_free_idle_gl)
+                    atexit.register(_free_idle_gl)
                 idle = _IDLE_GL.setdefault((threading.get_ident(), *size), [])
                 keep = len(idle) < _MAX_IDLE_GL
                 if keep:
