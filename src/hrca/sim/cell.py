@@ -74,6 +74,8 @@ class SimCell:
         self._bolt_com = self.data.xipos[self.bolt_body]
         self._qfrc_applied = self.data.qfrc_applied
         self._eq_active = self.data.eq_active
+        self._site_xpos, self._site_xmat = self.data.site_xpos, self.data.site_xmat
+        self._xipos, self._xfrc_applied = self.data.xipos, self.data.xfrc_applied
         self._grip_relpose = self.model.eq_data[self.grip_weld].copy()
         self._listeners: list[Callable[[], None]] = []
         self._push = np.zeros(6)
@@ -176,8 +178,8 @@ class SimCell:
 
     def _site_pose(self, site: int) -> Pose:
         quaternion = np.empty(4)
-        mujoco.mju_mat2Quat(quaternion, self.data.site_xmat[site])
-        return Pose.trusted(self.data.site_xpos[site], quaternion)
+        mujoco.mju_mat2Quat(quaternion, self._site_xmat[site])
+        return Pose.trusted(self._site_xpos[site], quaternion)
 
     def push(self, force: NDArray, torque: NDArray | None = None) -> None:
         """Apply a force and a torque at the TCP until changed (a person's hand on the tool).
@@ -197,11 +199,11 @@ class SimCell:
 
     def _apply_push(self) -> None:
         force, torque = self._push[:3], self._push[3:]
-        arm = self.data.site_xpos[self.tcp_site] - self.data.xipos[self.gripper_body]
+        arm = self._site_xpos[self.tcp_site] - self._xipos[self.gripper_body]
         a0, a1, a2 = arm.tolist()
         f0, f1, f2 = force.tolist()
         t0, t1, t2 = torque.tolist()
-        applied = self.data.xfrc_applied[self.gripper_body]
+        applied = self._xfrc_applied[self.gripper_body]
         applied[:3] = force
         # torque + cross(arm, force), in scalars (the same operations; every physics step)
         applied[3:] = (t0 + (a1 * f2 - a2 * f1), t1 + (a2 * f0 - a0 * f2), t2 + (a0 * f1 - a1 * f0))

@@ -60,7 +60,7 @@ class ForceTorqueModel:
 
 
 def _quantise(values: np.ndarray, step: float) -> np.ndarray:
-    return values if step <= 0.0 else np.round(values / step) * step
+    return values if step <= 0.0 else np.rint(values / step) * step  # as np.round
 
 
 #: Samples kept for `tare` (the newest last).
@@ -106,6 +106,13 @@ class SimForceTorqueSensor(ForceTorqueSensor):
         self._sqrt_period = np.sqrt(self._period)
         self._noise = np.array([m.force_noise] * 3 + [m.torque_noise] * 3)
         self._limits = np.array([m.force_range] * 3 + [m.torque_range] * 3)
+        self._low = -self._limits
+        # Both quantised: one step per axis (else `_quantise` per part, which skips a 0).
+        self._resolution = (
+            np.array([m.force_resolution] * 3 + [m.torque_resolution] * 3)
+            if m.force_resolution > 0.0 and m.torque_resolution > 0.0
+            else None
+        )
         self._tare = np.zeros(6)
         # Sample k (of `_count` taken) in slot k % _RING: its time, the exact wrench with
         # MuJoCo's sign, and the bias and noise drawn for it (`_drawn` samples so far).
@@ -177,12 +184,15 @@ class SimForceTorqueSensor(ForceTorqueSensor):
     def _model(self, slots: NDArray | slice) -> tuple[NDArray, NDArray]:
         """The readings (k, 6) of the samples in `slots` (exact + bias + noise, clipped to
         the range and quantised) and whether each was saturated (k,)."""
-        m = self.model
         raw = -self._exact[slots] + self._biases[slots] + self._noises[slots]
-        saturated = np.any(np.abs(raw) >= self._limits, axis=1)
-        raw = np.clip(raw, -self._limits, self._limits)
-        raw[:, :3] = _quantise(raw[:, :3], m.force_resolution)
-        raw[:, 3:] = _quantise(raw[:, 3:], m.torque_resolution)
+        saturated = (np.abs(raw) >= self._limits).any(axis=1)
+        raw = np.minimum(np.maximum(raw, self._low), self._limits)  # np.clip, sooner
+        if self._resolution is not None:
+            raw = np.rint(raw / self._resolution) * self._resolution  # `_quantise`, per axis
+        else:
+            m = self.model
+            raw[:, :3] = _quantise(raw[:, :3], m.force_resolution)
+            raw[:, 3:] = _quantise(raw[:, 3:], m.torque_resolution)
         return raw, saturated
 
     def read(self) -> Wrench:

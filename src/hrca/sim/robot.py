@@ -57,6 +57,8 @@ class SimRobot(Robot):
         self._commanded = cell.tool_pose()
         self._next_cycle = cell.time
         self._connected = False
+        n = len(JOINT_NAMES)
+        self._joints, self._joint_velocities = cell.data.qpos[:n], cell.data.qvel[:n]  # views
 
     @property
     def period(self) -> float:
@@ -81,10 +83,11 @@ class SimRobot(Robot):
 
     def state(self) -> RobotState:
         """Time, measured tool pose, joint positions and velocities."""
-        data = self.cell.data
-        n = len(JOINT_NAMES)
         return RobotState(
-            self.cell.time, self.cell.tool_pose(), data.qpos[:n].copy(), data.qvel[:n].copy()
+            self.cell.time,
+            self.cell.tool_pose(),
+            self._joints.copy(),
+            self._joint_velocities.copy(),
         )
 
     def command(self, T_base_tool: Pose) -> RobotState:
