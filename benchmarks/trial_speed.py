@@ -10,7 +10,8 @@ rows are compared (booleans, holes and messages equal; the largest difference of
 figure). Then one more trial on each side with every component timed (exclusive wall time:
 physics mj_step, the F/T model, IK, model build, camera, detector, DMP, worker, the step
 loop and the robot's command; the rest is the task's and session's Python), and the
-projection of 1000 trials on 2 workers (set-up + 500 × CPU per trial per worker, each on a
+projection of 1000 trials on 2 workers (set-up, with what a worker's first trial costs more
+— an untimed warm-up trial of the seed before — + 500 × CPU per trial per worker, each on a
 core of its own).
 
 Run:  python benchmarks/trial_speed.py [--trials 6] [--detector learned|classical]
@@ -178,6 +179,7 @@ class Worker:
             cwd=str(src.parent),
         )
         self.setup = self._receive()
+        self.warmup: dict[str, Any] = {}
         self.results: list[dict[str, Any]] = []
 
     def run(self, seed: int, breakdown: bool = False) -> dict[str, Any]:
@@ -269,6 +271,16 @@ def main() -> None:
         }
         seeds = range(args.first_seed, args.first_seed + args.trials)
         try:
+            # A worker's first trial pays once for what it loads on first use (numba's
+            # compiled DMP, compiled anew for an unpacked baseline; Triton; the first GL
+            # context): one warm-up trial each, counted with the set-up.
+            for worker in workers.values():
+                worker.warmup = worker.run(args.first_seed - 1)
+                print(
+                    f"  {worker.label} warm-up seed {args.first_seed - 1}: "
+                    f"{worker.warmup['cpu']:.2f} s CPU",
+                    flush=True,
+                )
             for seed in seeds:
                 for worker in workers.values():
                     worker.results.append(worker.run(seed))
@@ -298,13 +310,15 @@ def report(args, workers: dict[str, Worker], breakdowns: dict[str, dict]) -> Non
         walls = [r["wall"] for r in worker.results]
         cpus = [r["cpu"] for r in worker.results]
         wall, cpu = sum(walls) / len(walls), sum(cpus) / len(cpus)
-        setup = worker.setup["setup_cpu"]
+        first = worker.warmup["cpu"] - cpu  # what the first trial costs more
+        setup = worker.setup["setup_cpu"] + first
         projected = setup + 500 * cpu
         summary[label] = cpu
         print(
             f"{label:>4}: {wall:.2f} s wall, {cpu:.2f} s CPU per trial; set-up "
-            f"{worker.setup['setup_wall']:.1f} s wall, {setup:.1f} s CPU; 1000 trials on 2 "
-            f"workers ≈ {projected / 60:.1f} min  ({worker.setup['src']})"
+            f"{worker.setup['setup_wall']:.1f} s wall, {worker.setup['setup_cpu']:.1f} s CPU, "
+            f"+ {first:.1f} s CPU in its first trial; 1000 trials on 2 workers ≈ "
+            f"{projected / 60:.1f} min  ({worker.setup['src']})"
         )
     print(f"CPU per trial new ÷ old: {summary['new'] / summary['old']:.2f}")
     mismatches, worst = compare(workers["old"].results, workers["new"].results)
