@@ -8,6 +8,7 @@ drives simulated time: every `Robot.command` runs the physics for one control pe
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import mujoco
@@ -15,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hrca.devices import Clock
-from hrca.geometry import Pose, cross, quat_rotate
+from hrca.geometry import Pose, quat_rotate
 from hrca.sim.arm import JOINT_NAMES, READY, ToolGeometry
 from hrca.sim.hand_body import HandGeometry
 from hrca.sim.ik import InverseKinematics
@@ -68,7 +69,13 @@ class SimCell:
         self._bolt_qpos = int(self.model.jnt_qposadr[bolt_joint])
         self._bolt_dof = int(self.model.jnt_dofadr[bolt_joint])
         self._bolt_weight = -self.model.body_mass[self.bolt_body] * self.model.opt.gravity
-        self._bolt_load = np.zeros(self.model.nv)
+        self._no_torque = np.zeros(3)
+        # Views into the state, looked up once (the step loop reads them every physics step).
+        self._bolt_com = self.data.xipos[self.bolt_body]
+        self._qfrc_applied = self.data.qfrc_applied
+        self._eq_active = self.data.eq_active
+        self._site_xpos, self._site_xmat = self.data.site_xpos, self.data.site_xmat
+        self._xipos, self._xfrc_applied = self.data.xipos, self.data.xfrc_applied
         self._grip_relpose = self.model.eq_data[self.grip_weld].copy()
         self._listeners: list[Callable[[], None]] = []
         self._push = np.zeros(6)
@@ -127,13 +134,15 @@ class SimCell:
         Positions (poses of bodies and sites) are then those of the new state (mj_step leaves
         them one step behind).
         """
+        model, data, listeners = self.model, self.data, self._listeners
         for _ in range(n):
-            self._apply_push()
+            if self._pushing:
+                self._apply_push()
             self._carry_bolt()
-            mujoco.mj_step(self.model, self.data)
-            for listener in self._listeners:
+            mujoco.mj_step(model, data)
+            for listener in listeners:
                 listener()
-        mujoco.mj_kinematics(self.model, self.data)
+        mujoco.mj_kinematics(model, data)
 
     def advance(self, duration: float) -> None:
         """Advance the physics by `duration` [s] (rounded to whole steps)."""
@@ -141,7 +150,7 @@ class SimCell:
 
     def advance_to(self, time: float) -> None:
         """Advance the physics until the simulated time reaches `time` [s]."""
-        self.step(max(0, int(np.ceil((time - self.time) / self.timestep - 1e-6))))
+        self.step(max(0, math.ceil((time - self.time) / self.timestep - 1e-6)))
 
     def tool_pose(self) -> Pose:
         """T_base_tool: the TCP of the gripper, z along the bolt out of the tool.
@@ -169,8 +178,8 @@ class SimCell:
 
     def _site_pose(self, site: int) -> Pose:
         quaternion = np.empty(4)
-        mujoco.mju_mat2Quat(quaternion, self.data.site_xmat[site])
-        return Pose.trusted(self.data.site_xpos[site], quaternion)
+        mujoco.mju_mat2Quat(quaternion, self._site_xmat[site])
+        return Pose.trusted(self._site_xpos[site], quaternion)
 
     def push(self, force: NDArray, torque: NDArray | None = None) -> None:
         """Apply a force and a torque at the TCP until changed (a person's hand on the tool).
@@ -182,19 +191,22 @@ class SimCell:
         torque : numpy.ndarray, (3,), optional
             Torque, base frame [N·m] (default: none).
         """
-        self._push[:3] = finite_array("force", force, (3,))
-        self._push[3:] = 0.0 if torque is None else finite_array("torque", torque, (3,))
-        self._pushing = bool(np.any(self._push))
+        self._push[:3] = _vector("force", force)
+        self._push[3:] = 0.0 if torque is None else _vector("torque", torque)
+        self._pushing = any(self._push.tolist())
         if not self._pushing:
             self.data.xfrc_applied[self.gripper_body] = 0.0
 
     def _apply_push(self) -> None:
-        if not self._pushing:
-            return
         force, torque = self._push[:3], self._push[3:]
-        arm = self.data.site_xpos[self.tcp_site] - self.data.xipos[self.gripper_body]
-        self.data.xfrc_applied[self.gripper_body, :3] = force
-        self.data.xfrc_applied[self.gripper_body, 3:] = torque + cross(arm, force)
+        arm = self._site_xpos[self.tcp_site] - self._xipos[self.gripper_body]
+        a0, a1, a2 = arm.tolist()
+        f0, f1, f2 = force.tolist()
+        t0, t1, t2 = torque.tolist()
+        applied = self._xfrc_applied[self.gripper_body]
+        applied[:3] = force
+        # torque + cross(arm, force), in scalars (the same operations; every physics step)
+        applied[3:] = (t0 + (a1 * f2 - a2 * f1), t1 + (a2 * f0 - a0 * f2), t2 + (a0 * f1 - a1 * f0))
 
     def _carry_bolt(self) -> None:
         """While held, the arm's gravity compensation carries the bolt too.
@@ -203,21 +215,19 @@ class SimCell:
         its centre of mass through the gripper's joints (arm joint torques in qfrc_applied).
         The weight itself still reaches the F/T sensor through the weld.
         """
-        load = self._bolt_load
+        load = self._qfrc_applied
         load[:] = 0.0
-        if self.bolt_held:
+        if self._eq_active[self.grip_weld]:
             mujoco.mj_comPos(self.model, self.data)
-            point = self.data.xipos[self.bolt_body]
             mujoco.mj_applyFT(
                 self.model,
                 self.data,
                 self._bolt_weight,
-                np.zeros(3),
-                point,
+                self._no_torque,
+                self._bolt_com,
                 self.gripper_body,
                 load,
             )
-        self.data.qfrc_applied[:] = load
 
     def hole_tool_pose(self, hole: int, height: float = 0.0) -> Pose:
         """Ground truth T_base_tool with the bolt tip `height` [m] above the opening of `hole`.
@@ -238,6 +248,19 @@ class SimCell:
     def sensor_to_base(self, vector: NDArray) -> NDArray:
         """A vector (3,) in the sensor frame, in the base frame."""
         return quat_rotate(self.T_base_sensor().quaternion, vector)
+
+
+def _vector(name: str, value: NDArray) -> NDArray:
+    """`finite_array(name, value, (3,))`, sooner for a finite float (3,) array (a push is
+    set every physics step while a worker pushes)."""
+    if (
+        type(value) is np.ndarray
+        and value.shape == (3,)
+        and value.dtype == np.float64
+        and all(map(math.isfinite, value.tolist()))
+    ):
+        return value
+    return finite_array(name, value, (3,))
 
 
 class SimClock(Clock):

@@ -10,10 +10,10 @@ push on the tool reads as that push.
 
 from __future__ import annotations
 
-from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from hrca.devices import ForceTorqueSensor, Wrench
 from hrca.errors import DeviceError, InvalidInputError
@@ -60,18 +60,33 @@ class ForceTorqueModel:
 
 
 def _quantise(values: np.ndarray, step: float) -> np.ndarray:
-    return values if step <= 0.0 else np.round(values / step) * step
+    return values if step <= 0.0 else np.rint(values / step) * step  # as np.round
+
+
+#: Samples kept for `tare` (the newest last).
+HISTORY = 4096
+#: Samples whose random draws are made at once (`_draw`).
+_BLOCK = 1024
+#: Ring of the samples kept and those drawn for ahead.
+_RING = HISTORY + _BLOCK
 
 
 class SimForceTorqueSensor(ForceTorqueSensor):
     """The sensor between the flange and the gripper of a `SimCell`.
+
+    After every physics step that is due a sample it keeps MuJoCo's exact wrench and the
+    time; the model is applied when a reading is asked for (`read`, `tare`), to the samples
+    read. The bias's random walk and the noise do not depend on the wrench: they are drawn
+    for `_BLOCK` samples at a time, with the same draws of `rng` in the same order as one
+    sample at a time (per sample 6 of drift, then 6 of noise) and the same arithmetic, so
+    every reading is the one of modelling each sample as it comes.
 
     Parameters
     ----------
     cell : SimCell
         The simulation; the sensor samples after physics steps.
     rng : numpy.random.Generator
-        Source of noise, bias and drift.
+        Source of noise, bias and drift (the sensor's own: it draws ahead).
     model : ForceTorqueModel, optional
         Sensor parameters.
     """
@@ -82,23 +97,44 @@ class SimForceTorqueSensor(ForceTorqueSensor):
         self.cell = cell
         self.rng = rng
         self.model = model or ForceTorqueModel()
-        self._period = 1.0 / self.model.rate
+        m = self.model
+        self._period = 1.0 / m.rate
         self._bias = np.concatenate(
-            (
-                rng.normal(0.0, self.model.force_offset, 3),
-                rng.normal(0.0, self.model.torque_offset, 3),
-            )
+            (rng.normal(0.0, m.force_offset, 3), rng.normal(0.0, m.torque_offset, 3))
+        )
+        self._drift = np.array([m.force_drift] * 3 + [m.torque_drift] * 3)
+        self._sqrt_period = np.sqrt(self._period)
+        self._noise = np.array([m.force_noise] * 3 + [m.torque_noise] * 3)
+        self._limits = np.array([m.force_range] * 3 + [m.torque_range] * 3)
+        self._low = -self._limits
+        # Both quantised: one step per axis (else `_quantise` per part, which skips a 0).
+        self._resolution = (
+            np.array([m.force_resolution] * 3 + [m.torque_resolution] * 3)
+            if m.force_resolution > 0.0 and m.torque_resolution > 0.0
+            else None
         )
         self._tare = np.zeros(6)
-        self._samples: deque[tuple[float, np.ndarray, bool]] = deque(maxlen=4096)
+        # Sample k (of `_count` taken) in slot k % _RING: its time, the exact wrench with
+        # MuJoCo's sign, and the bias and noise drawn for it (`_drawn` samples so far).
+        self._times = np.zeros(_RING)
+        self._exact = np.zeros((_RING, 6))
+        self._biases = np.zeros((_RING, 6))
+        self._noises = np.zeros((_RING, 6))
+        self._count = 0
+        self._drawn = 0
         self._next_sample = cell.time
         self._connected = False
         force_adr = cell.model.sensor("ft_force").adr[0]
         torque_adr = cell.model.sensor("ft_torque").adr[0]
-        self._force = slice(force_adr, force_adr + 3)
-        self._torque = slice(torque_adr, torque_adr + 3)
+        self._index: slice | NDArray = (
+            slice(force_adr, force_adr + 6)  # MuJoCo puts them one after the other
+            if torque_adr == force_adr + 3
+            else np.r_[force_adr : force_adr + 3, torque_adr : torque_adr + 3]
+        )
+        self._sensordata = cell.data.sensordata
+        self._data = cell.data
         cell.on_step(self._on_step)
-        self._sample()
+        self._sample(cell.time)
 
     @property
     def rate(self) -> float:
@@ -119,26 +155,45 @@ class SimForceTorqueSensor(ForceTorqueSensor):
         self._connected = False
 
     def _on_step(self) -> None:
-        if self.cell.time + 1e-9 >= self._next_sample:
-            self._sample()
+        time = float(self._data.time)
+        if time + 1e-9 >= self._next_sample:
+            self._sample(time)
 
-    def _sample(self) -> None:
-        m = self.model
-        data = self.cell.data
-        exact = -np.concatenate((data.sensordata[self._force], data.sensordata[self._torque]))
-        drift = np.array([m.force_drift] * 3 + [m.torque_drift] * 3)
-        self._bias += self.rng.normal(0.0, 1.0, 6) * drift * np.sqrt(self._period)
-        noise = np.array([m.force_noise] * 3 + [m.torque_noise] * 3)
-        raw = exact + self._bias + self.rng.normal(0.0, 1.0, 6) * noise
-        limits = np.array([m.force_range] * 3 + [m.torque_range] * 3)
-        saturated = bool(np.any(np.abs(raw) >= limits))
-        raw = np.clip(raw, -limits, limits)
-        raw[:3] = _quantise(raw[:3], m.force_resolution)
-        raw[3:] = _quantise(raw[3:], m.torque_resolution)
-        self._samples.append((self.cell.time, raw, saturated))
-        self._next_sample = max(
-            self._next_sample + self._period, self.cell.time + 0.5 * self._period
-        )
+    def _sample(self, time: float) -> None:
+        """Keep the exact wrench of now (simulated `time` [s])."""
+        if self._count == self._drawn:
+            self._draw()
+        slot = self._count % _RING
+        self._times[slot] = time
+        self._exact[slot] = self._sensordata[self._index]
+        self._count += 1
+        self._next_sample = max(self._next_sample + self._period, time + 0.5 * self._period)
+
+    def _draw(self) -> None:
+        """The bias (its random walk on from the last) and the noise of the next _BLOCK
+        samples."""
+        draws = self.rng.normal(0.0, 1.0, (_BLOCK, 12))  # per sample: 6 of drift, 6 of noise
+        steps = draws[:, :6] * self._drift * self._sqrt_period
+        biases = np.cumsum(np.vstack((self._bias, steps)), axis=0)[1:]
+        self._bias = biases[-1].copy()
+        slots = (self._drawn + np.arange(_BLOCK)) % _RING
+        self._biases[slots] = biases
+        self._noises[slots] = draws[:, 6:] * self._noise
+        self._drawn += _BLOCK
+
+    def _model(self, slots: NDArray | slice) -> tuple[NDArray, NDArray]:
+        """The readings (k, 6) of the samples in `slots` (exact + bias + noise, clipped to
+        the range and quantised) and whether each was saturated (k,)."""
+        raw = -self._exact[slots] + self._biases[slots] + self._noises[slots]
+        saturated = (np.abs(raw) >= self._limits).any(axis=1)
+        raw = np.minimum(np.maximum(raw, self._low), self._limits)  # np.clip, sooner
+        if self._resolution is not None:
+            raw = np.rint(raw / self._resolution) * self._resolution  # `_quantise`, per axis
+        else:
+            m = self.model
+            raw[:, :3] = _quantise(raw[:, :3], m.force_resolution)
+            raw[:, 3:] = _quantise(raw[:, 3:], m.torque_resolution)
+        return raw, saturated
 
     def read(self) -> Wrench:
         """The latest sample, less the tare bias.
@@ -150,9 +205,10 @@ class SimForceTorqueSensor(ForceTorqueSensor):
         """
         if not self._connected:
             raise DeviceError("the F/T sensor is not connected; call connect() first")
-        time, raw, saturated = self._samples[-1]
-        value = raw - self._tare
-        return Wrench(time, value[:3], value[3:], saturated)
+        last = (self._count - 1) % _RING
+        raw, saturated = self._model(slice(last, last + 1))
+        value = raw[0] - self._tare
+        return Wrench(float(self._times[last]), value[:3], value[3:], bool(saturated[0]))
 
     def tare(self, n_samples: int = 50) -> Wrench:
         """Take the mean of the last `n_samples` samples as the new zero.
@@ -165,13 +221,15 @@ class SimForceTorqueSensor(ForceTorqueSensor):
         Raises
         ------
         InvalidInputError
-            If `n_samples` is not between 1 and the number of samples taken so far.
+            If `n_samples` is not between 1 and the number of samples taken so far (at most
+            HISTORY are kept).
         """
-        if not 1 <= n_samples <= len(self._samples):
+        kept = min(self._count, HISTORY)
+        if not 1 <= n_samples <= kept:
             raise InvalidInputError(
-                f"tare needs 1 to {len(self._samples)} samples (those taken so far), "
-                f"got {n_samples}"
+                f"tare needs 1 to {kept} samples (those taken so far), got {n_samples}"
             )
-        recent = np.array([raw for _, raw, _ in list(self._samples)[-n_samples:]])
-        self._tare = recent.mean(axis=0)
-        return Wrench(self._samples[-1][0], self._tare[:3].copy(), self._tare[3:].copy())
+        slots = (self._count - n_samples + np.arange(n_samples)) % _RING
+        self._tare = self._model(slots)[0].mean(axis=0)
+        last = (self._count - 1) % _RING
+        return Wrench(float(self._times[last]), self._tare[:3].copy(), self._tare[3:].copy())
