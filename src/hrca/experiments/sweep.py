@@ -17,6 +17,7 @@ import itertools
 import json
 import math
 import os
+import tempfile
 from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
@@ -28,11 +29,14 @@ import numpy as np
 from hrca.assembly.search import SearchSettings
 from hrca.assembly.skill import Skill
 from hrca.assembly.task import TaskSettings
-from hrca.errors import FileFormatError, InvalidInputError
+from hrca.cell.twin.teaching import teach_in_twin
+from hrca.control.admittance import KTCGains
+from hrca.errors import FileFormatError, HrcaError, InvalidInputError
 from hrca.experiments.miscalibration import miscalibrated_run, outcome_row
 from hrca.experiments.trials import run_trials, worker_detector
 from hrca.files import write_error
 from hrca.jsonfile import read_json, write_json
+from hrca.recording import read_demonstration
 from hrca.sim.scene import BarGeometry, PlacementRanges
 from hrca.vision.pipeline import DETECTORS, Detector
 
@@ -47,7 +51,7 @@ SEARCHES: dict[str, SearchSettings | None] = {
     "admittance": SearchSettings(mode="admittance"),
     "stiffness": SearchSettings(mode="stiffness"),
 }
-_TASK, _RANGES, _BAR = TaskSettings(), PlacementRanges(), BarGeometry()
+_TASK, _RANGES, _BAR, _KTC = TaskSettings(), PlacementRanges(), BarGeometry(), KTCGains()
 
 
 @dataclass(frozen=True)
@@ -167,6 +171,21 @@ PARAMETERS: dict[str, Parameter] = {
             high=90.0,
         ),
         Parameter("detector", "which detector finds the holes", "classical", choices=DETECTORS),
+        Parameter(
+            "ktc_stiffness",
+            "the KTC's translational stiffness Ks while teaching [N/m]: a point that changes "
+            "a KTC gain teaches its own demonstration (scene 0, person 100) and uses its skill",
+            _KTC.stiffness[0],
+            high=1e5,
+            open_low=True,
+        ),
+        Parameter(
+            "ktc_accommodation",
+            "the KTC's translational accommodation Ka while teaching [m/(N·s)] (as ktc_stiffness)",
+            _KTC.accommodation[0],
+            high=1.0,
+            open_low=True,
+        ),
     )
 }
 
@@ -354,9 +373,48 @@ def _value(point: dict[str, Any], name: str) -> Any:
     return point.get(name, PARAMETERS[name].default)
 
 
+#: The skills taught in this process for points that change a KTC gain, by (Ks, Ka).
+_TAUGHT: dict[tuple[float, float], tuple[Skill, float]] = {}
+
+
+def _taught_skill(stiffness: float, accommodation: float) -> tuple[Skill, float]:
+    """The skill of a demonstration taught with the KTC's translational Ks [N/m] and Ka
+    [m/(N·s)] (scene 0, person 100; once per process), and its duration [s].
+
+    Raises
+    ------
+    HrcaError
+        If that demonstration did not end inserted.
+    """
+    key = (stiffness, accommodation)
+    if key not in _TAUGHT:
+        gains = replace(
+            _KTC,
+            stiffness=(stiffness,) * 3 + tuple(_KTC.stiffness[3:]),
+            accommodation=(accommodation,) * 3 + tuple(_KTC.accommodation[3:]),
+        )
+        with tempfile.TemporaryDirectory() as folder:
+            path = Path(folder) / "demo.h5"
+            run = teach_in_twin(0, 100, path, gains=gains)
+            if not run.inserted:
+                raise HrcaError(
+                    f"teaching with Ks {stiffness:g} N/m, Ka {accommodation:g} m/(N·s) did not "
+                    f"end inserted (stop: {run.stop})"
+                )
+            skill = Skill.from_demonstration(read_demonstration(path))
+        _TAUGHT[key] = (skill, run.duration)
+    return _TAUGHT[key]
+
+
 def sweep_trial(skill: Skill, detector: Detector, item: tuple) -> dict[str, Any]:
     """One trial of a point: (point index, the point's values, scene seed) → its row."""
     index, point, seed = item
+    teaching = {}
+    if {"ktc_stiffness", "ktc_accommodation"} & set(point):
+        skill, duration = _taught_skill(
+            float(_value(point, "ktc_stiffness")), float(_value(point, "ktc_accommodation"))
+        )
+        teaching = {"teaching_time_s": duration}
     settings = replace(
         _TASK,
         stiffness=(
@@ -386,6 +444,7 @@ def sweep_trial(skill: Skill, detector: Detector, item: tuple) -> dict[str, Any]
         {"point": index, "seed": seed, "hole": run.outcome.hole}
         | outcome_row(run)
         | {"final_error_mm": None if run.final_error is None else 1e3 * run.final_error}
+        | teaching
     )
 
 

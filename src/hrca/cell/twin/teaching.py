@@ -17,7 +17,7 @@ from hrca.cell.devices import Wrap, build_controller
 from hrca.cell.events import EventBus
 from hrca.cell.teaching import TeachingSession
 from hrca.cell.twin.devices import calibrate_tool_load, twin_devices
-from hrca.control.admittance import KTCStep
+from hrca.control.admittance import KTCGains, KTCStep
 from hrca.devices import RobotState, Wrench
 from hrca.errors import HrcaError
 from hrca.randomness import Stream, stream
@@ -86,6 +86,7 @@ def teach_in_twin(
     scenario: Callable[[SimCell, EventBus], None] | None = None,
     wrap: Wrap | None = None,
     idle: tuple[float, float] = (0.0, 0.0),
+    gains: KTCGains | None = None,
 ) -> DemonstrationRun:
     """One demonstration of the insertion into the target hole of scene `scene_seed` by the
     simulated teacher of `person_seed` (its draws and the sensor's noise from that seed's own
@@ -98,7 +99,8 @@ def teach_in_twin(
     puts something between the session and the twin's devices (e.g. a command monitor,
     injected faults; the teacher still pushes and presses on the twin's own). `idle` [s]:
     how long the teacher keeps their hands off the tool after the start press, and after the
-    bolt is in before pressing again (an idle start and end, as people leave them).
+    bolt is in before pressing again (an idle start and end, as people leave them). `gains`:
+    the KTC's (the defaults where None).
     """
     cell = SimCell.from_seed(scene_seed)
     hole = cell.scene.hole_poses()[cell.scene.target_hole]
@@ -107,7 +109,7 @@ def teach_in_twin(
     with devices:
         cell.advance(0.1)
         load = calibrate_tool_load(devices.robot, devices.sensor)
-        controller = build_controller(devices, tool=load)
+        controller = build_controller(devices, gains, tool=load)
         hand = SimulatedTeacher(
             cell, devices.robot.state().tool, hole, stream(person_seed, Stream.PERSON), teacher
         )
