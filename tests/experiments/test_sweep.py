@@ -183,3 +183,12 @@ def test_the_command_lists_and_refuses_parameters(tmp_path):
     assert engine.exit_code == 1
     assert "engine must be one of" in engine.output
     assert not (tmp_path / "spec.json").exists()  # refused before anything ran
+
+
+def test_a_point_of_ktc_gains_teaches_its_own_demonstration(skill, tmp_path):
+    spec = SweepSpec({"ktc_stiffness": (1500.0,)}, trials=1)
+    results = run_sweep(skill, spec, tmp_path)
+    (row,) = results["per_trial"]
+    assert row["teaching_time_s"] > 5.0  # the demonstration, taught with Ks = 1500 N/m
+    assert row["success"]
+    assert results["fixed"]["ktc_accommodation"] == 0.012
