@@ -114,6 +114,32 @@ def _append_rows(dataset_id: h5py.h5d.DatasetID, start: int, values: NDArray) ->
     dataset_id.write(h5py.h5s.create_simple(values.shape), file_space, values)
 
 
+def partial_target(path: Path, overwrite: bool) -> Path:
+    """The file a recording of `path` goes to until it is closed, ``NAME.partial`` beside the
+    target (a symbolic link at `path` followed), checked.
+
+    Raises
+    ------
+    InvalidInputError
+        If the target or the partial file is not a regular file, the target exists and not
+        `overwrite`, or a partial file left by a recording that did not finish is there and
+        not `overwrite` (with `overwrite` it will be replaced, and a warning logged).
+    """
+    target = writable_target(path)
+    partial = target.with_name(target.name + PARTIAL_SUFFIX)
+    writable_target(partial)
+    if target.exists() and not overwrite:
+        raise InvalidInputError(f"{path} exists; pass overwrite=True to replace it")
+    if partial.exists():
+        if not overwrite:
+            raise InvalidInputError(
+                f"{partial} exists, left by a recording that did not finish "
+                "(read it, move it away, or pass overwrite=True to replace it)"
+            )
+        log.warning("replacing %s, left by a recording that did not finish", partial)
+    return partial
+
+
 class RecordingClosedError(HrcaError):
     """Data was appended to a `DemonstrationWriter` that has been closed."""
 
@@ -537,19 +563,8 @@ class DemonstrationWriter:
         calibration_text = _calibration_text(calibration)
 
         self.path = Path(path)
-        target = writable_target(self.path)
         #: Where the recording is until `close` renames it onto `path`.
-        self.partial_path = target.with_name(target.name + PARTIAL_SUFFIX)
-        writable_target(self.partial_path)
-        if target.exists() and not overwrite:
-            raise InvalidInputError(f"{self.path} exists; pass overwrite=True to replace it")
-        if self.partial_path.exists():
-            if not overwrite:
-                raise InvalidInputError(
-                    f"{self.partial_path} exists, left by a recording that did not finish "
-                    "(read it, move it away, or pass overwrite=True to replace it)"
-                )
-            log.warning("replacing %s, left by a recording that did not finish", self.partial_path)
+        self.partial_path = partial_target(self.path, overwrite)
         self._block = flush_every
         self._queue_blocks, self._backlog_wait = queue_blocks, float(backlog_wait)
         self._buffer = np.empty((flush_every, _ROW_WIDTH))
@@ -1262,5 +1277,6 @@ __all__ = [
     "RecordingBackloggedError",
     "RecordingClosedError",
     "open_for_reading",
+    "partial_target",
     "read_demonstration",
 ]

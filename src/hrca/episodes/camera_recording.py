@@ -20,7 +20,6 @@ The layout (format ``"hrca.camera_recording"``, version 1) is documented in
 from __future__ import annotations
 
 import datetime
-import logging
 import math
 import os
 from dataclasses import dataclass
@@ -34,21 +33,15 @@ from numpy.typing import ArrayLike, NDArray
 
 from hrca.devices import CameraIntrinsics
 from hrca.errors import FileFormatError, FileWriteError, HrcaError, InvalidInputError
-from hrca.files import make_folder, replace_file, writable_target, write_error
+from hrca.files import make_folder, replace_file, write_error
 from hrca.geometry import Pose
-
-# The demonstration file's reader of SWMR files whose writer died: one way to open them.
-from hrca.recording import open_for_reading
+from hrca.recording import open_for_reading, partial_target  # one way for both HDF5 files
 from hrca.validation import unit_quaternions
-
-log = logging.getLogger(__name__)
 
 FORMAT: Final = "hrca.camera_recording"
 VERSION: Final = 1
 #: ``take_001.h5`` → ``take_001.camera.h5``.
 CAMERA_SUFFIX: Final = ".camera.h5"
-#: Appended to the target's name for the file a recording goes to until it is closed.
-PARTIAL_SUFFIX: Final = ".partial"
 #: gzip level of the frame chunks (1–9: 4 keeps a 640×480 frame's write to a few ms).
 GZIP_LEVEL: Final = 4
 _LIBVER: Final = ("v110", "v110")  # SWMR needs ≥ 1.10; capped so HDF5 1.10+ can read it
@@ -154,19 +147,8 @@ class CameraRecordingWriter:
             raise InvalidInputError(f"notes must be a string, got {notes!r}")
         self.path = Path(path)
         self.intrinsics = intrinsics
-        target = writable_target(self.path)
         #: Where the recording is until `close` renames it onto `path`.
-        self.partial_path = target.with_name(target.name + PARTIAL_SUFFIX)
-        writable_target(self.partial_path)
-        if target.exists() and not overwrite:
-            raise InvalidInputError(f"{self.path} exists; pass overwrite=True to replace it")
-        if self.partial_path.exists():
-            if not overwrite:
-                raise InvalidInputError(
-                    f"{self.partial_path} exists, left by a recording that did not finish "
-                    "(read it, move it away, or pass overwrite=True to replace it)"
-                )
-            log.warning("replacing %s, left by a recording that did not finish", self.partial_path)
+        self.partial_path = partial_target(self.path, overwrite)
         self._n_frames = 0
         self._has_depth = _DEPTH_UNKNOWN
         self._last_time = -math.inf
@@ -520,7 +502,6 @@ def _read(f: h5py.File, where: str) -> CameraRecording:
 __all__ = [
     "CAMERA_SUFFIX",
     "FORMAT",
-    "PARTIAL_SUFFIX",
     "VERSION",
     "CameraRecording",
     "CameraRecordingClosedError",
