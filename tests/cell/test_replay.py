@@ -6,6 +6,7 @@ import threading
 
 import numpy as np
 import pytest
+from hardware_fakes import arm_cell_file
 
 from hrca.assembly.skill import Skill
 from hrca.cell.events import CycleSample, EventBus, SafetyStop, SessionEnded, StepChanged
@@ -299,34 +300,9 @@ def test_a_skill_replays_into_the_scenes_hole(demo_file, demo):
 
 def fake_cell_file(tmp_path, fake_melfa, fake_netft):
     """A cell file of the wire-protocol fakes: robot and F/T sensor, no pedal."""
-    path = tmp_path / "cell.toml"
-    path.write_text(f"""version = 1
-[robot]
-host = "127.0.0.1"
-port = {fake_melfa.port}
-controller = "CR800"
-max_step_m = 0.001
-max_step_rad = 0.01
-max_lost = 50
-joint_limits_deg = [[-230, 230], [-230, 230], [-230, 230], [-230, 230], [-230, 230], [-230, 230]]
-[force_torque]
-kind = "netft"
-host = "127.0.0.1"
-port = {fake_netft.port}
-rate_hz = 500.0
-counts_per_force = 1000000.0
-counts_per_torque = 1000000.0
-force_range_n = 200.0
-torque_range_nm = 4.0
-[force_torque.T_tool_sensor]
-position_m = [0.0, 0.0, -0.145]
-[tool]
-mass_kg = 0.0
-centre_of_mass_m = [0.0, 0.0, 0.0]
-[safety]
-max_age = 0.1
-""")
-    return path
+    return arm_cell_file(
+        tmp_path / "cell.toml", fake_melfa.port, fake_netft.port, "[safety]\nmax_age = 0.1\n"
+    )
 
 
 def opening(demo, offset, seconds=1.2):

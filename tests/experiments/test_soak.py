@@ -3,38 +3,14 @@ on disk, the link's and the stream's figures and the memory reported."""
 
 import json
 
+from hardware_fakes import arm_cell_file
+
 from hrca.cell.config import load_cell_config
 from hrca.experiments.soak import FORMAT, soak
 
 
 def test_a_short_soak_records_every_cycle(tmp_path, fake_melfa, fake_netft):
-    path = tmp_path / "cell.toml"
-    path.write_text(
-        f"""version = 1
-[robot]
-host = "127.0.0.1"
-port = {fake_melfa.port}
-controller = "CR800"
-max_step_m = 0.001
-max_step_rad = 0.01
-max_lost = 50
-joint_limits_deg = [[-230, 230], [-230, 230], [-230, 230], [-230, 230], [-230, 230], [-230, 230]]
-[force_torque]
-kind = "netft"
-host = "127.0.0.1"
-port = {fake_netft.port}
-rate_hz = 500.0
-counts_per_force = 1000000.0
-counts_per_torque = 1000000.0
-force_range_n = 200.0
-torque_range_nm = 4.0
-[force_torque.T_tool_sensor]
-position_m = [0.0, 0.0, -0.145]
-[tool]
-mass_kg = 0.0
-centre_of_mass_m = [0.0, 0.0, 0.0]
-"""
-    )
+    path = arm_cell_file(tmp_path / "cell.toml", fake_melfa.port, fake_netft.port)
     report = soak(load_cell_config(path), 2.0, tmp_path / "soak")
     document = json.loads((tmp_path / "soak" / "results.json").read_text())
     assert document["format"] == FORMAT

@@ -33,6 +33,38 @@ def wait_for(condition, timeout: float = 2.0) -> bool:
     return bool(condition())
 
 
+def arm_cell_file(path, melfa_port: int, netft_port: int, extra: str = ""):
+    """Write a cell file of an arm and a Net F/T on these ports of loopback (a 0 kg tool),
+    with `extra` TOML appended; returns `path`."""
+    path.write_text(
+        f"""version = 1
+[robot]
+host = "127.0.0.1"
+port = {melfa_port}
+controller = "CR800"
+max_step_m = 0.001
+max_step_rad = 0.01
+max_lost = 50
+joint_limits_deg = [[-230, 230], [-230, 230], [-230, 230], [-230, 230], [-230, 230], [-230, 230]]
+[force_torque]
+kind = "netft"
+host = "127.0.0.1"
+port = {netft_port}
+rate_hz = 500.0
+counts_per_force = 1000000.0
+counts_per_torque = 1000000.0
+force_range_n = 200.0
+torque_range_nm = 4.0
+[force_torque.T_tool_sensor]
+position_m = [0.0, 0.0, -0.145]
+[tool]
+mass_kg = 0.0
+centre_of_mass_m = [0.0, 0.0, 0.0]
+{extra}"""
+    )
+    return path
+
+
 def melfa_robot(fake: FakeMelfa, **options) -> MelfaRobot:
     """A MelfaRobot on the fake's port; unless told otherwise it waits 50 ms for a reply, so
     that a starved test machine does not turn slow replies into lost ones."""
