@@ -1,5 +1,5 @@
 """The camera recording of an episode: the RGB-D frames seen while a demonstration was taught,
-in a sidecar HDF5 file beside the demonstration (``take_001.h5`` → ``take_001.camera.h5``).
+in a sidecar HDF5 file beside the demonstration (``episode_0000.h5`` → ``episode_0000.camera.h5``).
 
 A `CameraRecordingWriter` appends frames (a time [s] on the demonstration's clock, a colour
 image (H, W, 3) uint8 RGB, an aligned depth image (H, W) [m] or none) with the camera's
@@ -40,7 +40,7 @@ from hrca.validation import unit_quaternions
 
 FORMAT: Final = "hrca.camera_recording"
 VERSION: Final = 1
-#: ``take_001.h5`` → ``take_001.camera.h5``.
+#: ``episode_0000.h5`` → ``episode_0000.camera.h5``.
 CAMERA_SUFFIX: Final = ".camera.h5"
 #: gzip level of the frame chunks (1–9: 4 keeps a 640×480 frame's write to a few ms).
 GZIP_LEVEL: Final = 4
@@ -50,7 +50,7 @@ _DEPTH_UNKNOWN, _DEPTH_NO, _DEPTH_YES = -1, 0, 1
 
 
 def camera_path(demo_path: str | os.PathLike) -> Path:
-    """The camera recording beside a demonstration: ``take_001.h5`` → ``take_001.camera.h5``
+    """The camera recording beside a demonstration: ``episode_0000.h5`` → ``episode_0000.camera.h5``
     (a name without ``.h5`` gets the suffix appended)."""
     demo_path = Path(demo_path)
     stem = demo_path.name[:-3] if demo_path.name.endswith(".h5") else demo_path.name
